@@ -1,0 +1,1 @@
+"""Ground station: relay topology reconfiguration by max-flow (filled by issue 4 and 5)."""

@@ -1,0 +1,296 @@
+"""Longley-Rice reference attenuation and its parts (ITM 1.2.2), vectorised over a batch of links.
+
+Every function takes (B,) arrays (or (B, 2) for the two terminals) and follows NTIA's reference
+ITM v1.4 (functionally ITM 1.2.2): diffraction (knife edge + Vogler smooth earth), line of sight
+(two-ray), troposcatter, and the LongleyRice() combination that picks the region.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+ComplexArray = NDArray[np.complex128]
+
+A_0_M = 6370e3
+THIRD = 1.0 / 3.0
+SQRT2 = float(np.sqrt(2.0))
+
+MODE_LINE_OF_SIGHT = 1
+MODE_DIFFRACTION = 2
+MODE_TROPOSCATTER = 3
+
+WARN_TX_HORIZON_ANGLE = 0x0080
+WARN_RX_HORIZON_ANGLE = 0x0100
+WARN_TX_HORIZON_DISTANCE_1 = 0x0200
+WARN_RX_HORIZON_DISTANCE_1 = 0x0400
+WARN_TX_HORIZON_DISTANCE_2 = 0x0800
+WARN_RX_HORIZON_DISTANCE_2 = 0x1000
+WARN_PATH_DISTANCE_TOO_BIG_1 = 0x0008
+WARN_PATH_DISTANCE_TOO_BIG_2 = 0x0010
+WARN_PATH_DISTANCE_TOO_SMALL_1 = 0x0020
+WARN_PATH_DISTANCE_TOO_SMALL_2 = 0x0040
+WARN_SURFACE_REFRACTIVITY = 0x4000
+
+ERROR_SURFACE_REFRACTIVITY_SMALL = 6
+ERROR_SURFACE_REFRACTIVITY_LARGE = 7
+ERROR_EFFECTIVE_EARTH = 8
+ERROR_GROUND_IMPEDANCE = 9
+
+
+def terrain_roughness_m(d_m: FloatArray, delta_h_m: FloatArray) -> FloatArray:
+    """Δh(d) = Δh (1 − 0.8 e^(−d/50 km)), metres."""
+    return delta_h_m * (1.0 - 0.8 * np.exp(-d_m / 50e3))
+
+
+def sigma_h_m(delta_h_m: FloatArray) -> FloatArray:
+    """RMS terrain deviation within the first Fresnel zone, σ_h(Δh), metres."""
+    return 0.78 * delta_h_m * np.exp(-0.5 * delta_h_m**0.25)
+
+
+def fresnel_db(v2: FloatArray) -> FloatArray:
+    """Ideal knife-edge loss A(v, 0) from v², dB."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(v2 < 5.76, 6.02 + 9.11 * np.sqrt(v2) - 1.27 * v2, 12.953 + 10 * np.log10(v2))
+
+
+def knife_edge_db(d_m: FloatArray, f_mhz: FloatArray, a_e_m: FloatArray, theta_los: FloatArray,
+                  d_hzn_m: FloatArray) -> FloatArray:
+    """Double knife-edge diffraction loss at distance d, dB."""
+    d_ml = d_hzn_m[:, 0] + d_hzn_m[:, 1]
+    theta_nlos = d_m / a_e_m - theta_los
+    d_nlos = d_m - d_ml
+    base = 0.0795775 * (f_mhz / 47.7) * theta_nlos**2
+    v1 = base * d_hzn_m[:, 0] * d_nlos / (d_nlos + d_hzn_m[:, 0])
+    v2 = base * d_hzn_m[:, 1] * d_nlos / (d_nlos + d_hzn_m[:, 1])
+    return fresnel_db(v1) + fresnel_db(v2)
+
+
+def height_function_db(x_km: FloatArray, k: FloatArray) -> FloatArray:
+    """Vogler's height-gain function F(x, K), dB."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        w = -np.log(k)
+        far = (k < 1e-5) | (x_km * w**3 > 5495.0)
+        near = np.where(x_km > 1.0, 17.372 * np.log(x_km) - 117.0, -117.0)
+        low = np.where(far, near, 2.5e-5 * x_km**2 / k - 8.686 * w - 15.0)
+        high = 0.05751 * x_km - 4.343 * np.log(x_km)
+        w2 = 0.0134 * x_km * np.exp(-0.005 * x_km)
+        high = np.where(x_km < 2000, (1.0 - w2) * high + w2 * (17.372 * np.log(x_km) - 117.0), high)
+    return np.where(x_km < 200.0, low, high)
+
+
+def smooth_earth_db(d_m: FloatArray, f_mhz: FloatArray, a_e_m: FloatArray, theta_los: FloatArray,
+                    d_hzn_m: FloatArray, h_e_m: FloatArray, z_g: ComplexArray) -> FloatArray:
+    """Smooth-earth diffraction loss by Vogler's three-radii method, dB."""
+    theta_nlos = d_m / a_e_m - theta_los
+    d_ml = d_hzn_m[:, 0] + d_hzn_m[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        radii = [
+            (d_m - d_ml) / (d_m / a_e_m - theta_los),
+            0.5 * d_hzn_m[:, 0] ** 2 / h_e_m[:, 0],
+            0.5 * d_hzn_m[:, 1] ** 2 / h_e_m[:, 1],
+        ]
+        dist_km = [(radii[0] * theta_nlos) / 1000.0, d_hzn_m[:, 0] / 1000.0, d_hzn_m[:, 1] / 1000.0]
+        abs_zg = np.abs(z_g)
+        c0 = [((4.0 / 3.0) * A_0_M / r) ** THIRD for r in radii]
+        kk = [0.017778 * c * f_mhz ** (-THIRD) / abs_zg for c in c0]
+        b0 = [1.607 - k for k in kk]
+        f3 = f_mhz**THIRD
+        x1 = b0[1] * c0[1] ** 2 * f3 * dist_km[1]
+        x2 = b0[2] * c0[2] ** 2 * f3 * dist_km[2]
+        x0 = b0[0] * c0[0] ** 2 * f3 * dist_km[0] + x1 + x2
+        g_x = 0.05751 * x0 - 10.0 * np.log10(x0)
+    return g_x - height_function_db(x1, kk[1]) - height_function_db(x2, kk[2]) - 20
+
+
+def diffraction_db(d_m: FloatArray, d_hzn_m: FloatArray, h_e_m: FloatArray, z_g: ComplexArray,
+                   a_e_m: FloatArray, delta_h_m: FloatArray, h_m: FloatArray, theta_los: FloatArray,
+                   d_sml_m: FloatArray, f_mhz: FloatArray) -> FloatArray:
+    """Diffraction loss at distance d (point-to-point mode): weighted knife edge and smooth earth, dB."""
+    a_k = knife_edge_db(d_m, f_mhz, a_e_m, theta_los, d_hzn_m)
+    a_se = smooth_earth_db(d_m, f_mhz, a_e_m, theta_los, d_hzn_m, h_e_m, z_g)
+    sig = sigma_h_m(terrain_roughness_m(d_sml_m, delta_h_m))
+    a_fo = np.minimum(15.0, 5 * np.log10(1.0 + 1e-5 * h_m[:, 0] * h_m[:, 1] * f_mhz * sig))
+    dh_d = terrain_roughness_m(d_m, delta_h_m)
+    q = h_m[:, 0] * h_m[:, 1]
+    qk = h_e_m[:, 0] * h_e_m[:, 1] - q
+    q = q + 10.0
+    term1 = np.sqrt(1.0 + qk / q)
+    d_ml = d_hzn_m[:, 0] + d_hzn_m[:, 1]
+    q = (term1 + (-theta_los * a_e_m + d_ml) / d_m) * np.minimum(dh_d * f_mhz / 47.7, 6283.2)
+    w = 25.1 / (25.1 + np.sqrt(q))
+    return w * a_se + (1.0 - w) * a_k + a_fo
+
+
+def line_of_sight_db(d_m: FloatArray, h_e_m: FloatArray, z_g: ComplexArray, delta_h_m: FloatArray,
+                     m_d: FloatArray, a_d0: FloatArray, d_sml_m: FloatArray, f_mhz: FloatArray) -> FloatArray:
+    """Line-of-sight loss: two-ray with rough-ground reflection blended with extended diffraction, dB."""
+    sig = sigma_h_m(terrain_roughness_m(d_m, delta_h_m))
+    wn = f_mhz / 47.7
+    hsum = h_e_m[:, 0] + h_e_m[:, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sin_psi = hsum / np.sqrt(d_m**2 + hsum**2)
+        r_e = (sin_psi - z_g) / (sin_psi + z_g) * np.exp(-np.minimum(10.0, wn * sig * sin_psi))
+        q = r_e.real**2 + r_e.imag**2
+        r_e = np.where((q < 0.25) | (q < sin_psi), r_e * np.sqrt(sin_psi / q), r_e)
+        dphi = wn * 2.0 * h_e_m[:, 0] * h_e_m[:, 1] / d_m
+        dphi = np.where(dphi > np.pi / 2.0, np.pi - (np.pi / 2.0) ** 2 / dphi, dphi)
+        rr = (np.cos(dphi) - 1j * np.sin(dphi)) + r_e
+        a_t = -10 * np.log10(rr.real**2 + rr.imag**2)
+    a_d = m_d * d_m + a_d0
+    w = 1 / (1 + f_mhz * delta_h_m / np.maximum(10e3, d_sml_m))
+    return w * a_t + (1 - w) * a_d
+
+
+def _h0_curve(j: NDArray[np.int64], r: FloatArray) -> FloatArray:
+    """Curve fit H_01(r, j) of the troposcatter frequency gain, dB."""
+    a = np.array([25.0, 80.0, 177.0, 395.0, 705.0])[j]
+    b = np.array([24.0, 45.0, 68.0, 80.0, 105.0])[j]
+    return 10 * np.log10(1 + a * (1 / r) ** 4 + b * (1.0 / r) ** 2)
+
+
+def h0_db(r: FloatArray, eta_s: FloatArray) -> FloatArray:
+    """Troposcatter frequency gain function H_0(r, η_s), dB."""
+    eta = np.minimum(np.maximum(eta_s, 1), 5)
+    i = eta.astype(np.int64)
+    q = eta - i
+    res = _h0_curve(i - 1, r)
+    nxt = _h0_curve(np.minimum(i, 4), r)
+    return np.where(q != 0.0, (1.0 - q) * res + q * nxt, res)
+
+
+def _f_function_db(td: FloatArray) -> FloatArray:
+    """Attenuation function F(θ d) of troposcatter, dB."""
+    i = np.where(td <= 10e3, 0, np.where(td <= 70e3, 1, 2))
+    a = np.array([133.4, 104.6, 71.8])[i]
+    b = np.array([0.332e-3, 0.212e-3, 0.157e-3])[i]
+    c = np.array([-10, -2.5, 5])[i]
+    return a + b * td + c * np.log10(td)
+
+
+def troposcatter_db(d_m: FloatArray, theta_hzn: FloatArray, d_hzn_m: FloatArray, h_e_m: FloatArray,
+                    a_e_m: FloatArray, n_s: FloatArray, f_mhz: FloatArray, theta_los: FloatArray,
+                    h0_in: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Troposcatter loss at distance d, dB, and the H_0 carried to the next call (TroposcatterLoss)."""
+    wn = f_mhz / 47.7
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ad = d_hzn_m[:, 0] - d_hzn_m[:, 1]
+        rr = h_e_m[:, 1] / h_e_m[:, 0]
+        flip = ad < 0.0
+        ad = np.where(flip, -ad, ad)
+        rr = np.where(flip, 1.0 / rr, rr)
+        theta = theta_hzn[:, 0] + theta_hzn[:, 1] + d_m / a_e_m
+        r1 = 2.0 * wn * theta * h_e_m[:, 0]
+        r2 = 2.0 * wn * theta * h_e_m[:, 1]
+        undefined = (r1 < 0.2) & (r2 < 0.2)
+        s = (d_m - ad) / (d_m + ad)
+        q = np.minimum(np.maximum(0.1, rr / s), 10.0)
+        s = np.maximum(0.1, s)
+        h_0 = (d_m - ad) * (d_m + ad) * theta * 0.25 / d_m
+        eta_s = (h_0 / 1.7556e3) * (
+            1.0 + (0.031 - n_s * 2.32e-3 + n_s**2 * 5.67e-6) * np.exp(-(np.minimum(1.7, h_0 / 8.0e3) ** 6))
+        )
+        h00 = (h0_db(r1, eta_s) + h0_db(r2, eta_s)) / 2
+        dh0 = np.minimum(h00, 6.0 * (0.6 - np.log10(np.maximum(eta_s, 1.0))) * np.log10(s) * np.log10(q))
+        hh = np.maximum(h00 + dh0, 0.0)
+        special = 10 * np.log10(((1.0 + SQRT2 / r1) * (1.0 + SQRT2 / r2)) ** 2 * (r1 + r2) / (r1 + r2 + 2 * SQRT2))
+        hh = np.where(eta_s < 1.0, eta_s * hh + (1.0 - eta_s) * special, hh)
+        hh = np.where((hh > 15.0) & (h0_in >= 0.0), h0_in, hh)
+        hh = np.where(h0_in > 15.0, h0_in, hh)
+        th = d_m / a_e_m - theta_los
+        loss = (
+            _f_function_db(th * d_m)
+            + 10 * np.log10(wn * 47.7 * th**4)
+            - 0.1 * (n_s - 301.0) * np.exp(-th * d_m / 40e3)
+            + hh
+        )
+    short_circuit = h0_in > 15.0
+    loss = np.where(undefined & ~short_circuit, 1001.0, loss)
+    h0_out = np.where(undefined & ~short_circuit, h0_in, hh)
+    return loss, h0_out
+
+
+def longley_rice(theta_hzn: FloatArray, f_mhz: FloatArray, z_g: ComplexArray, d_hzn_m: FloatArray,
+                 h_e_m: FloatArray, gamma_e: FloatArray, n_s: FloatArray, delta_h_m: FloatArray,
+                 h_m: FloatArray, d_m: FloatArray) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64],
+                                                            NDArray[np.int64]]:
+    """Reference attenuation A_ref (dB), propagation mode, warning flags and error code (0 = none)."""
+    B = d_m.shape[0]
+    warn = np.zeros(B, dtype=np.int64)
+    err = np.zeros(B, dtype=np.int64)
+    a_e = 1 / gamma_e
+    d_hzn_s = np.sqrt(2.0 * h_e_m * a_e[:, None])
+    d_sml = d_hzn_s[:, 0] + d_hzn_s[:, 1]
+    d_ml = d_hzn_m[:, 0] + d_hzn_m[:, 1]
+    theta_los = -np.maximum(theta_hzn[:, 0] + theta_hzn[:, 1], -d_ml / a_e)
+    warn |= np.where(np.abs(theta_hzn[:, 0]) > 200e-3, WARN_TX_HORIZON_ANGLE, 0)
+    warn |= np.where(np.abs(theta_hzn[:, 1]) > 200e-3, WARN_RX_HORIZON_ANGLE, 0)
+    warn |= np.where(d_hzn_m[:, 0] < 0.1 * d_hzn_s[:, 0], WARN_TX_HORIZON_DISTANCE_1, 0)
+    warn |= np.where(d_hzn_m[:, 1] < 0.1 * d_hzn_s[:, 1], WARN_RX_HORIZON_DISTANCE_1, 0)
+    warn |= np.where(d_hzn_m[:, 0] > 3.0 * d_hzn_s[:, 0], WARN_TX_HORIZON_DISTANCE_2, 0)
+    warn |= np.where(d_hzn_m[:, 1] > 3.0 * d_hzn_s[:, 1], WARN_RX_HORIZON_DISTANCE_2, 0)
+    err = np.where(n_s < 150, ERROR_SURFACE_REFRACTIVITY_SMALL, err)
+    err = np.where((err == 0) & (n_s > 400), ERROR_SURFACE_REFRACTIVITY_LARGE, err)
+    warn |= np.where((n_s >= 150) & (n_s < 250), WARN_SURFACE_REFRACTIVITY, 0)
+    err = np.where((err == 0) & ((a_e < 4000000) | (a_e > 13333333)), ERROR_EFFECTIVE_EARTH, err)
+    err = np.where((err == 0) & (z_g.real <= np.abs(z_g.imag)), ERROR_GROUND_IMPEDANCE, err)
+
+    cube = ((a_e**2) / f_mhz) ** THIRD
+    d3 = np.maximum(d_sml, d_ml + 5.0 * cube)
+    d4 = d3 + 10.0 * cube
+    args = (d_hzn_m, h_e_m, z_g, a_e, delta_h_m, h_m, theta_los, d_sml, f_mhz)
+    a3 = diffraction_db(d3, *args)
+    a4 = diffraction_db(d4, *args)
+    m_d = (a4 - a3) / (d4 - d3)
+    a_d0 = a3 - m_d * d3
+
+    d_min = np.abs(h_e_m[:, 0] - h_e_m[:, 1]) / 200e-3
+    warn |= np.where(d_m < d_min, WARN_PATH_DISTANCE_TOO_SMALL_1, 0)
+    warn |= np.where(d_m < 1e3, WARN_PATH_DISTANCE_TOO_SMALL_2, 0)
+    warn |= np.where(d_m > 1000e3, WARN_PATH_DISTANCE_TOO_BIG_1, 0)
+    warn |= np.where(d_m > 2000e3, WARN_PATH_DISTANCE_TOO_BIG_2, 0)
+
+    with np.errstate(divide="ignore", invalid="ignore"):
+        # Line-of-sight region (d < d_sML).
+        a_sml = d_sml * m_d + a_d0
+        d0 = 0.04 * f_mhz * h_e_m[:, 0] * h_e_m[:, 1]
+        pos = a_d0 >= 0.0
+        d0 = np.where(pos, np.minimum(d0, 0.5 * d_ml), d0)
+        d1 = np.where(pos, d0 + 0.25 * (d_ml - d0), np.maximum(-a_d0 / m_d, 0.25 * d_ml))
+        a1 = line_of_sight_db(d1, h_e_m, z_g, delta_h_m, m_d, a_d0, d_sml, f_mhz)
+        use0 = d0 < d1
+        a0 = line_of_sight_db(d0, h_e_m, z_g, delta_h_m, m_d, a_d0, d_sml, f_mhz)
+        q = np.log(d_sml / d0)
+        k2 = np.maximum(0.0, ((d_sml - d0) * (a1 - a0) - (d1 - d0) * (a_sml - a0))
+                        / ((d_sml - d0) * np.log(d1 / d0) - (d1 - d0) * q))
+        flag = use0 & ((a_d0 > 0.0) | (k2 > 0.0))
+        k1 = (a_sml - a0 - k2 * q) / (d_sml - d0)
+        neg = k1 < 0.0
+        k2_neg = np.where(a_sml > a0, a_sml - a0, 0.0) / q
+        k1 = np.where(neg, np.where(k2_neg == 0.0, m_d, 0.0), k1)
+        k2 = np.where(neg, k2_neg, k2)
+        k1_nf = np.where(a_sml > a1, a_sml - a1, 0.0) / (d_sml - d1)
+        k1_nf = np.where(k1_nf == 0.0, m_d, k1_nf)
+        k1 = np.where(flag, k1, k1_nf)
+        k2 = np.where(flag, k2, 0.0)
+        a_o = a_sml - k1 * d_sml - k2 * np.log(d_sml)
+        a_los = a_o + k1 * d_m + k2 * np.log(d_m)
+
+        # Trans-horizon region: diffraction or troposcatter.
+        d5 = d_ml + 200e3
+        d6 = d_ml + 400e3
+        a6, h0 = troposcatter_db(d6, theta_hzn, d_hzn_m, h_e_m, a_e, n_s, f_mhz, theta_los, np.full(B, -1.0))
+        a5, _ = troposcatter_db(d5, theta_hzn, d_hzn_m, h_e_m, a_e, n_s, f_mhz, theta_los, h0)
+        ok = a5 < 1000.0
+        m_s = np.where(ok, (a6 - a5) / 200e3, m_d)
+        d_x = np.maximum(np.maximum(d_sml, d_ml + 1.088 * cube * np.log(f_mhz)), (a5 - a_d0 - m_s * d5) / (m_d - m_s))
+        d_x = np.where(ok, d_x, 10e6)
+        a_s0 = np.where(ok, (m_d - m_s) * d_x + a_d0, a_d0)
+        tropo = d_m > d_x
+        a_beyond = np.where(tropo, m_s * d_m + a_s0, m_d * d_m + a_d0)
+
+    in_los = d_m < d_sml
+    a_ref = np.maximum(np.where(in_los, a_los, a_beyond), 0.0)
+    mode = np.where(in_los, MODE_LINE_OF_SIGHT, np.where(tropo, MODE_TROPOSCATTER, MODE_DIFFRACTION))
+    return a_ref, mode.astype(np.int64), warn, err

@@ -1,0 +1,208 @@
+"""Path loss between antenna positions: one interface, `itm` (in-process) and `splat` (real binary) backends.
+
+``PathLossModel.loss_db(tx_enu_m, rx_enu_m)`` takes (B, 3) arrays of ENU positions (z above mean sea
+level) and returns (B,) losses in dB. Positions become SPLAT! sites (latitude, longitude West,
+antenna height above the nearest-lattice ground) exactly as a ``.qth`` file states them, so both
+backends see the same links. Antennas below ``MIN_AGL_M`` are raised to it and flagged.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from splat.geo import EnuFrame
+from splat.itm import free_space_loss_db, point_to_point
+from splat.splat_path import (
+    DEG2RAD,
+    EARTH_RADIUS_MI,
+    METERS_PER_MILE,
+    MIN_SPLAT_INTERVALS,
+    canonical_sites,
+    full_profiles,
+    lattice_heights_m,
+    path_geometry,
+    splat_profiles,
+)
+from splat.terrain import Terrain
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+
+MIN_AGL_M = 0.5  # ITM's lowest antenna height
+WARN_AGL_RAISED = 0x10000  # an antenna below MIN_AGL_M was raised to it
+WARN_SHORT_LINK = 0x20000  # too short for a terrain profile: free-space loss at the true distance
+MODE_FREE_SPACE = 0
+
+
+@dataclass(frozen=True)
+class RadioParams:
+    """Longley-Rice parameters (DESIGN.md §6 defaults, SPLAT!'s .lrp order); fractions are 0–1."""
+
+    eps: float = 15.0
+    sigma_s_per_m: float = 0.005
+    n0: float = 301.0
+    f_mhz: float = 2400.0
+    climate: int = 5
+    pol: int = 1
+    situation_frac: float = 0.5
+    time_frac: float = 0.5
+
+
+@dataclass(frozen=True)
+class Links:
+    """B links as SPLAT! sites: latitude (deg N), longitude (deg West), antenna height above ground (m)."""
+
+    tx_lat_deg: FloatArray
+    tx_lonw_deg: FloatArray
+    tx_agl_m: FloatArray
+    rx_lat_deg: FloatArray
+    rx_lonw_deg: FloatArray
+    rx_agl_m: FloatArray
+    distance_m: FloatArray  # straight-line antenna-to-antenna distance, for free-space fallbacks
+    warnings: IntArray
+
+    @property
+    def size(self) -> int:
+        """Number of links."""
+        return int(self.tx_lat_deg.shape[0])
+
+
+@dataclass(frozen=True)
+class LinkLoss:
+    """Per-link result: loss (dB), mode (0 = free space), warnings, error code, site ground heights (m).
+
+    ``error`` is the ItmError code for the `itm` backend and SPLAT!'s "model error number" for `splat`.
+    """
+
+    loss_db: FloatArray
+    mode: IntArray
+    warnings: IntArray
+    ground_tx_m: FloatArray
+    ground_rx_m: FloatArray
+    error: IntArray
+
+
+def _rows(a: ArrayLike, name: str) -> FloatArray:
+    """Check a (B, 3) position array."""
+    arr = np.asarray(a, dtype=np.float64)
+    if arr.ndim == 1 and arr.shape == (3,):
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name}: expected positions of shape (B, 3) in ENU metres, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name}: positions must be finite")
+    return arr
+
+
+def links_from_enu(terrain: Terrain, frame: EnuFrame, tx_enu_m: ArrayLike, rx_enu_m: ArrayLike) -> Links:
+    """Convert ENU antenna positions (B, 3), z above MSL, to SPLAT! sites over the terrain."""
+    tx = _rows(tx_enu_m, "tx_enu_m")
+    rx = _rows(rx_enu_m, "rx_enu_m")
+    if tx.shape != rx.shape:
+        raise ValueError(f"tx and rx batches differ: {tx.shape} vs {rx.shape}")
+    lat, lon = frame.to_geodetic(np.concatenate([tx[:, 0], rx[:, 0]]), np.concatenate([tx[:, 1], rx[:, 1]]))
+    terrain.nearest_index(lat, lon)  # raises TerrainError for a site off the data
+    lat_c, lonw_c = canonical_sites(lat, lon)
+    ground = lattice_heights_m(terrain, lat_c, lonw_c)
+    B = tx.shape[0]
+    agl = np.concatenate([tx[:, 2], rx[:, 2]]) - ground
+    raised = agl < MIN_AGL_M
+    agl = np.maximum(agl, MIN_AGL_M)
+    warn = np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64)
+    return Links(
+        tx_lat_deg=lat_c[:B], tx_lonw_deg=lonw_c[:B], tx_agl_m=agl[:B],
+        rx_lat_deg=lat_c[B:], rx_lonw_deg=lonw_c[B:], rx_agl_m=agl[B:],
+        distance_m=np.linalg.norm(rx - tx, axis=1), warnings=warn,
+    )
+
+
+def links_from_geodetic(terrain: Terrain, tx_lat_deg: ArrayLike, tx_lon_deg: ArrayLike, tx_agl_m: ArrayLike,
+                        rx_lat_deg: ArrayLike, rx_lon_deg: ArrayLike, rx_agl_m: ArrayLike) -> Links:
+    """Links from geodetic sites (east-positive longitude, antenna height above ground in metres)."""
+    lat = np.concatenate([np.atleast_1d(np.asarray(tx_lat_deg, float)), np.atleast_1d(np.asarray(rx_lat_deg, float))])
+    lon = np.concatenate([np.atleast_1d(np.asarray(tx_lon_deg, float)), np.atleast_1d(np.asarray(rx_lon_deg, float))])
+    B = lat.shape[0] // 2
+    terrain.nearest_index(lat, lon)
+    lat_c, lonw_c = canonical_sites(lat, lon)
+    agl_in = np.concatenate([np.broadcast_to(np.asarray(tx_agl_m, float), (B,)),
+                             np.broadcast_to(np.asarray(rx_agl_m, float), (B,))])
+    raised = agl_in < MIN_AGL_M
+    agl = np.maximum(agl_in, MIN_AGL_M)
+    ground = lattice_heights_m(terrain, lat_c, lonw_c)
+    geo, _ = path_geometry(lat_c[:B], lonw_c[:B], lat_c[B:], lonw_c[B:], terrain.ppd)
+    horiz = geo.total_mi * METERS_PER_MILE
+    dz = (ground[B:] + agl[B:]) - (ground[:B] + agl[:B])
+    return Links(
+        tx_lat_deg=lat_c[:B], tx_lonw_deg=lonw_c[:B], tx_agl_m=agl[:B],
+        rx_lat_deg=lat_c[B:], rx_lonw_deg=lonw_c[B:], rx_agl_m=agl[B:],
+        distance_m=np.hypot(horiz, dz), warnings=np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64),
+    )
+
+
+class PathLossModel(ABC):
+    """A propagation backend over one terrain: losses for batches of links."""
+
+    def __init__(self, terrain: Terrain, frame: EnuFrame | None, params: RadioParams | None = None) -> None:
+        self.terrain = terrain
+        self.frame = frame
+        self.params = params or RadioParams()
+
+    @abstractmethod
+    def evaluate_links(self, links: Links) -> LinkLoss:
+        """Losses of links already expressed as SPLAT! sites."""
+
+    def evaluate(self, tx_enu_m: ArrayLike, rx_enu_m: ArrayLike) -> LinkLoss:
+        """Losses from ENU positions (B, 3), transmitter first (the profile runs tx → rx)."""
+        if self.frame is None:
+            raise ValueError("this model has no ENU frame: give the scenario origin")
+        return self.evaluate_links(links_from_enu(self.terrain, self.frame, tx_enu_m, rx_enu_m))
+
+    def loss_db(self, tx_enu_m: ArrayLike, rx_enu_m: ArrayLike) -> FloatArray:
+        """Path loss (B,) in dB from ENU positions (B, 3)."""
+        return self.evaluate(tx_enu_m, rx_enu_m).loss_db
+
+
+class ItmModel(PathLossModel):
+    """In-process Longley-Rice on SPLAT!-compatible (default) or full terrain profiles."""
+
+    def __init__(self, terrain: Terrain, frame: EnuFrame | None, params: RadioParams | None = None,
+                 *, profile: str = "splat") -> None:
+        super().__init__(terrain, frame, params)
+        if profile not in ("splat", "full"):
+            raise ValueError(f"profile must be 'splat' or 'full', got {profile!r}")
+        self.profile = profile
+
+    def evaluate_links(self, links: Links) -> LinkLoss:
+        """ITM point-to-point (mdvar 12, as SPLAT! -olditm) on each link's profile."""
+        t = self.terrain
+        args = (t, links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg)
+        if self.profile == "splat":
+            prof, _ = splat_profiles(*args)
+        else:
+            prof = full_profiles(*args)
+        p = self.params
+        res = point_to_point(
+            prof, links.tx_agl_m, links.rx_agl_m, climate=p.climate, n0=p.n0, f_mhz=p.f_mhz, pol=p.pol,
+            eps=p.eps, sigma=p.sigma_s_per_m, mdvar=12, time_pct=100.0 * p.time_frac, location_pct=50.0,
+            situation_pct=100.0 * p.situation_frac,
+        )
+        short = prof.n < MIN_SPLAT_INTERVALS
+        fs = free_space_loss_db(np.maximum(links.distance_m, 1.0), p.f_mhz)
+        ground_tx = prof.heights_m[:, 0] if self.profile == "full" else lattice_heights_m(
+            t, links.tx_lat_deg, links.tx_lonw_deg)
+        return LinkLoss(
+            loss_db=np.where(short, fs, res.loss_db),
+            mode=np.where(short, MODE_FREE_SPACE, res.mode),
+            warnings=links.warnings | np.where(short, WARN_SHORT_LINK, res.warnings),
+            ground_tx_m=ground_tx,
+            ground_rx_m=lattice_heights_m(t, links.rx_lat_deg, links.rx_lonw_deg),
+            error=np.where(short, 0, res.error),
+        )
+
+
+__all__ = ["DEG2RAD", "EARTH_RADIUS_MI", "ItmModel", "LinkLoss", "Links", "PathLossModel", "RadioParams",
+           "links_from_enu", "links_from_geodetic"]

@@ -1,0 +1,1 @@
+"""Shared package: scenario schema, messages, bus helpers, launcher and the `uavrelay` CLI."""

@@ -1,0 +1,1 @@
+"""Benchmarks run by `uavrelay bench NAME --json` (format: DESIGN.md §10)."""
