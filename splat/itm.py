@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from splat.itm_lr import longley_rice
-from splat.itm_profile import ProfileBatch, mean_system_height_m, quick_pfl
+from splat.itm_profile import ProfileBatch, ProfileParams, mean_system_height_m, quick_pfl
 from splat.itm_variability import variability_db
 
 FloatArray = NDArray[np.float64]
@@ -69,15 +69,51 @@ class ItmResult:
     delta_h_m: FloatArray
 
 
-def _as_batch(pfl: ProfileBatch | Sequence[float] | Sequence[Sequence[float]] | NDArray[np.float64]) -> ProfileBatch:
-    """Accept one NTIA profile, a list of them, or a ready ProfileBatch."""
-    if isinstance(pfl, ProfileBatch):
+@dataclass(frozen=True)
+class ProfileChunks:
+    """A batch split into padded chunks (e.g. sorted by length); links are numbered chunk after chunk."""
+
+    chunks: tuple[ProfileBatch, ...]
+
+    @property
+    def size(self) -> int:
+        """Number of links over all chunks."""
+        return sum(c.size for c in self.chunks)
+
+
+ProfileInput = ProfileBatch | ProfileChunks | Sequence[float] | Sequence[Sequence[float]] | NDArray[np.float64]
+
+
+def _as_chunks(pfl: ProfileInput) -> ProfileChunks:
+    """Accept one NTIA profile, a list of them, a ProfileBatch or ProfileChunks."""
+    if isinstance(pfl, ProfileChunks):
         return pfl
-    if isinstance(pfl, np.ndarray) and pfl.ndim == 1:
-        return ProfileBatch.from_profiles([pfl])
-    if len(pfl) > 0 and np.ndim(pfl[0]) == 0:
-        return ProfileBatch.from_profiles([np.asarray(pfl, dtype=np.float64)])
-    return ProfileBatch.from_profiles([np.asarray(p, dtype=np.float64) for p in pfl])  # type: ignore[union-attr]
+    if isinstance(pfl, ProfileBatch):
+        return ProfileChunks((pfl,))
+    arr = [np.asarray(p, dtype=np.float64) for p in pfl]
+    if arr and arr[0].ndim == 0:
+        return ProfileChunks((ProfileBatch.from_profiles([np.asarray(pfl, dtype=np.float64)]),))
+    return ProfileChunks((ProfileBatch.from_profiles(arr),))
+
+
+def _analyze(chunks: ProfileChunks, n0: FloatArray, h_m: FloatArray) -> tuple[FloatArray, FloatArray, ProfileParams]:
+    """Surface refractivity N_s, effective curvature γ_e and the profile parameters, chunk by chunk."""
+    parts_ns, parts_ge, parts_pp = [], [], []
+    start = 0
+    for prof in chunks.chunks:
+        sl = slice(start, start + prof.size)
+        start += prof.size
+        h_sys = mean_system_height_m(prof)
+        n_s = np.where(h_sys == 0.0, n0[sl], n0[sl] * np.exp(-h_sys / 9460.0))
+        gamma_e = GAMMA_A * (1.0 - 0.04665 * np.exp(n_s / 179.3))
+        parts_ns.append(n_s)
+        parts_ge.append(gamma_e)
+        parts_pp.append(quick_pfl(prof, gamma_e, h_m[sl]))
+    if len(parts_pp) == 1:
+        return parts_ns[0], parts_ge[0], parts_pp[0]
+    pp = ProfileParams(**{f: np.concatenate([getattr(q, f) for q in parts_pp])
+                          for f in ProfileParams.__dataclass_fields__})
+    return np.concatenate(parts_ns), np.concatenate(parts_ge), pp
 
 
 def _vec(x: ArrayLike, B: int, name: str, dtype: type = np.float64) -> NDArray:
@@ -127,7 +163,7 @@ def free_space_loss_db(d_m: ArrayLike, f_mhz: ArrayLike) -> FloatArray:
 
 
 def point_to_point(
-    pfl: ProfileBatch | Sequence[float] | Sequence[Sequence[float]] | NDArray[np.float64],
+    pfl: ProfileInput,
     h_tx_m: ArrayLike,
     h_rx_m: ArrayLike,
     *,
@@ -144,12 +180,13 @@ def point_to_point(
 ) -> ItmResult:
     """Longley-Rice point-to-point loss (ITM_P2P_TLS) of one profile or a batch, dB.
 
-    ``pfl``: one profile ``[n, step_m, h_0 … h_n]``, a list of them, or a :class:`ProfileBatch`.
+    ``pfl``: one profile ``[n, step_m, h_0 … h_n]``, a list of them, a :class:`ProfileBatch`, or
+    :class:`ProfileChunks` (the profile analysis runs per chunk, the rest on the whole batch).
     Antenna heights are metres above ground; every scalar may be an array of the batch's length.
     Links with invalid inputs get ``loss_db = nan`` and a non-zero ``error`` (:class:`ItmError`).
     """
-    prof = _as_batch(pfl)
-    B = prof.size
+    chunks = _as_chunks(pfl)
+    B = chunks.size
     h_tx = _vec(h_tx_m, B, "h_tx_m")
     h_rx = _vec(h_rx_m, B, "h_rx_m")
     clim = _vec(climate, B, "climate", np.int64)
@@ -172,14 +209,11 @@ def point_to_point(
         mdv = np.where(bad, 0, mdv)
 
     with np.errstate(all="ignore"):
-        h_sys = mean_system_height_m(prof)
-        n_s = np.where(h_sys == 0.0, n0v, n0v * np.exp(-h_sys / 9460.0))
-        gamma_e = GAMMA_A * (1.0 - 0.04665 * np.exp(n_s / 179.3))
+        h_m = np.stack([h_tx, h_rx], axis=1)
+        n_s, gamma_e, pp = _analyze(chunks, n0v, h_m)
         ep_r = epsv + 1j * (18000 * sigv / fv)
         z_g = np.sqrt(ep_r - 1.0)
         z_g = np.where(polv == 1, z_g / ep_r, z_g)
-        h_m = np.stack([h_tx, h_rx], axis=1)
-        pp = quick_pfl(prof, gamma_e, h_m)
         a_ref, mode, warn_lr, err_lr = longley_rice(
             pp.theta_hzn, fv, z_g, pp.d_hzn_m, pp.h_e_m, gamma_e, n_s, pp.delta_h_m, h_m, pp.d_m
         )

@@ -111,9 +111,14 @@ def find_horizons(
     d_tx = np.add.accumulate(acc[:, :-1], axis=1)
     inner = hts[:, 1 : P - 1]
     invalid = np.arange(1, P - 1)[None, :] >= n[:, None]
+    two_ae = (2 * a_e_m)[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
-        th_tx = (inner - z_tx[:, None]) / d_tx - d_tx / (2 * a_e_m)[:, None]
-        th_rx = (inner - z_rx[:, None]) / d_rx - d_rx / (2 * a_e_m)[:, None]
+        th_tx = inner - z_tx[:, None]
+        th_tx /= d_tx
+        th_tx -= d_tx / two_ae
+        th_rx = inner - z_rx[:, None]
+        th_rx /= d_rx
+        th_rx -= d_rx / two_ae
     th_tx[invalid] = -np.inf
     th_rx[invalid] = -np.inf
     rows = np.arange(B)
@@ -223,8 +228,9 @@ def delta_h_m(prof: ProfileBatch, d_start: FloatArray, d_end: FloatArray) -> Flo
     fit1 = sum_y - scaled * mid_end
     fit2 = sum_y + scaled * (np_s - mid_end)
     slope = (fit2 - fit1) / np_s
-    diffs = s - (fit1[:, None] + j * slope[:, None])
-    diffs *= -1.0
+    diffs = j * slope[:, None]  # becomes fit − s = −(s − fit), exactly: sort ascending for the largest
+    diffs += fit1[:, None]
+    diffs -= s
     diffs[invalid] = np.inf
     diffs.sort(axis=1)
     rows = np.arange(B)

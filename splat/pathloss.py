@@ -15,7 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from splat.geo import EnuFrame
-from splat.itm import free_space_loss_db, point_to_point
+from splat.itm import ProfileChunks, free_space_loss_db, point_to_point
 from splat.splat_path import (
     DEG2RAD,
     EARTH_RADIUS_MI,
@@ -36,6 +36,8 @@ MIN_AGL_M = 0.5  # ITM's lowest antenna height
 WARN_AGL_RAISED = 0x10000  # an antenna below MIN_AGL_M was raised to it
 WARN_SHORT_LINK = 0x20000  # too short for a terrain profile: free-space loss at the true distance
 MODE_FREE_SPACE = 0
+CHUNK_LINKS = 128  # links per profile chunk (sorted by length) in the itm backend
+MAX_CHUNKS = 128
 
 
 @dataclass(frozen=True)
@@ -69,6 +71,10 @@ class Links:
     def size(self) -> int:
         """Number of links."""
         return int(self.tx_lat_deg.shape[0])
+
+    def subset(self, idx: IntArray) -> Links:
+        """The links at the given indices."""
+        return Links(**{f: getattr(self, f)[idx] for f in self.__dataclass_fields__})
 
 
 @dataclass(frozen=True)
@@ -177,30 +183,41 @@ class ItmModel(PathLossModel):
         self.profile = profile
 
     def evaluate_links(self, links: Links) -> LinkLoss:
-        """ITM point-to-point (mdvar 12, as SPLAT! -olditm) on each link's profile."""
+        """ITM point-to-point (mdvar 12, as SPLAT! -olditm) on each link's profile.
+
+        Links are sorted by profile length and their profiles built and analysed in chunks, so the
+        padded profile matrices stay close to the real work; the rest runs on the whole batch.
+        """
         t = self.terrain
-        args = (t, links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg)
-        if self.profile == "splat":
-            prof, _ = splat_profiles(*args)
-        else:
-            prof = full_profiles(*args)
+        geo, _ = path_geometry(links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg, t.ppd)
+        B = links.size
+        order = np.argsort(geo.n_loop, kind="stable")
+        n_chunks = int(np.clip(B // CHUNK_LINKS, 1, MAX_CHUNKS))
+        sorted_links = links.subset(order)
+        build = splat_profiles if self.profile == "splat" else full_profiles
+        chunks = []
+        for idx in np.array_split(np.arange(B), n_chunks):
+            sub = sorted_links.subset(idx) if n_chunks > 1 else sorted_links
+            prof = build(t, sub.tx_lat_deg, sub.tx_lonw_deg, sub.rx_lat_deg, sub.rx_lonw_deg)
+            chunks.append(prof[0] if isinstance(prof, tuple) else prof)
         p = self.params
         res = point_to_point(
-            prof, links.tx_agl_m, links.rx_agl_m, climate=p.climate, n0=p.n0, f_mhz=p.f_mhz, pol=p.pol,
-            eps=p.eps, sigma=p.sigma_s_per_m, mdvar=12, time_pct=100.0 * p.time_frac, location_pct=50.0,
-            situation_pct=100.0 * p.situation_frac,
+            ProfileChunks(tuple(chunks)), sorted_links.tx_agl_m, sorted_links.rx_agl_m, climate=p.climate,
+            n0=p.n0, f_mhz=p.f_mhz, pol=p.pol, eps=p.eps, sigma=p.sigma_s_per_m, mdvar=12,
+            time_pct=100.0 * p.time_frac, location_pct=50.0, situation_pct=100.0 * p.situation_frac,
         )
-        short = prof.n < MIN_SPLAT_INTERVALS
-        fs = free_space_loss_db(np.maximum(links.distance_m, 1.0), p.f_mhz)
-        ground_tx = prof.heights_m[:, 0] if self.profile == "full" else lattice_heights_m(
-            t, links.tx_lat_deg, links.tx_lonw_deg)
+        n_itm = np.concatenate([c.n for c in chunks])
+        short = n_itm < MIN_SPLAT_INTERVALS
+        fs = free_space_loss_db(np.maximum(sorted_links.distance_m, 1.0), p.f_mhz)
+        inv = np.empty(B, dtype=np.int64)
+        inv[order] = np.arange(B)
         return LinkLoss(
-            loss_db=np.where(short, fs, res.loss_db),
-            mode=np.where(short, MODE_FREE_SPACE, res.mode),
-            warnings=links.warnings | np.where(short, WARN_SHORT_LINK, res.warnings),
-            ground_tx_m=ground_tx,
+            loss_db=np.where(short, fs, res.loss_db)[inv],
+            mode=np.where(short, MODE_FREE_SPACE, res.mode)[inv],
+            warnings=links.warnings | np.where(short, WARN_SHORT_LINK, res.warnings)[inv],
+            ground_tx_m=lattice_heights_m(t, links.tx_lat_deg, links.tx_lonw_deg),
             ground_rx_m=lattice_heights_m(t, links.rx_lat_deg, links.rx_lonw_deg),
-            error=np.where(short, 0, res.error),
+            error=np.where(short, 0, res.error)[inv],
         )
 
 

@@ -66,13 +66,6 @@ def canonical_sites(lat_deg: FloatArray, lon_east_deg: FloatArray) -> tuple[Floa
     return guard_latitude(canonical_coord(lat_deg)), canonical_coord(lon_w)
 
 
-def _arccos(x: FloatArray, y: FloatArray) -> FloatArray:
-    """SPLAT!'s arccos(x, y): acos(x / y) for y > 0, π + acos(x / y) for y < 0, 0 for y = 0."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        r = np.arccos(x / y)
-    return np.where(y > 0, r, np.where(y < 0, PI + r, 0.0))
-
-
 def path_geometry(lat1_deg: FloatArray, lonw1_deg: FloatArray, lat2_deg: FloatArray, lonw2_deg: FloatArray,
                   ppd: int) -> tuple[PathGeometry, FloatArray]:
     """Distance, sample count and azimuth (rad) of each path, as SPLAT!'s Distance/Azimuth/ReadPath."""
@@ -103,54 +96,74 @@ def path_geometry(lat1_deg: FloatArray, lonw1_deg: FloatArray, lat2_deg: FloatAr
     return PathGeometry(total_mi=total, path_length=path_length, miles_per_sample=mps, n_loop=k), azimuth
 
 
+def _cos_sin_small(beta: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """cos β and sin β for |β| ≤ 3e-3 rad (20 km) by Taylor series, error below 1e-18: cheaper than libm."""
+    b2 = beta * beta
+    cos_b = 1.0 - b2 * (0.5 - b2 * (1.0 / 24.0))
+    sin_b = beta * (1.0 - b2 * (1.0 / 6.0 - b2 * (1.0 / 120.0)))
+    return cos_b, sin_b
+
+
 def _sample_points(lat1: FloatArray, lon1: FloatArray, azimuth: FloatArray,
                    dist_mi: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """Great-circle points at dist_mi (B, S) from (lat1, lon1) (rad, West) along azimuth: degrees."""
+    """Great-circle points at dist_mi (B, S) from (lat1, lon1) (rad, West) along azimuth: degrees.
+
+    SPLAT!'s ReadPath formulas; sin(lat2) and cos(lat2) are taken from the arcsine's argument
+    (equal to libm's to an ulp), which changes a lattice index only at exact half-pixel ties.
+    An arccos argument above 1 (SPLAT!: lon2 = lon1) is clipped to 1, which gives the same.
+    """
     beta = dist_mi / EARTH_RADIUS_MI
-    la1, lo1, az = lat1[:, None], lon1[:, None], azimuth[:, None]
-    sin_la1, cos_la1 = np.sin(la1), np.cos(la1)
-    lat2 = np.arcsin(sin_la1 * np.cos(beta) + np.cos(az) * np.sin(beta) * cos_la1)
-    num = np.cos(beta) - sin_la1 * np.sin(lat2)
-    den = cos_la1 * np.cos(lat2)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        flat = np.abs(num / den) > 1.0
-    step = _arccos(num, den)
-    lon2 = np.where(flat, lo1, np.where(PI - az >= 0, lo1 - step, lo1 + step))
-    lon2 = np.where(lon2 < 0.0, lon2 + TWOPI, np.where(lon2 > TWOPI, lon2 - TWOPI, lon2))
-    return lat2 / DEG2RAD, lon2 / DEG2RAD
+    if float(np.max(beta, initial=0.0)) <= 3e-3:
+        cos_b, sin_b = _cos_sin_small(beta)
+    else:
+        cos_b, sin_b = np.cos(beta), np.sin(beta)
+    sin_la1, cos_la1 = np.sin(lat1)[:, None], np.cos(lat1)[:, None]
+    sin_lat2 = sin_la1 * cos_b
+    sin_lat2 += (np.cos(azimuth)[:, None] * cos_la1) * sin_b
+    np.clip(sin_lat2, -1.0, 1.0, out=sin_lat2)
+    lat2 = np.arcsin(sin_lat2)
+    num = cos_b
+    num -= sin_la1 * sin_lat2
+    sin_lat2 *= sin_lat2
+    np.subtract(1.0, sin_lat2, out=sin_lat2)
+    den = np.sqrt(sin_lat2, out=sin_lat2)
+    den *= cos_la1
+    num /= den
+    np.clip(num, -1.0, 1.0, out=num)
+    lon2 = np.arccos(num, out=num)
+    lon2 *= np.where(PI - azimuth >= 0, -1.0, 1.0)[:, None]
+    lon2 += lon1[:, None]
+    if lon2.size and (lon2.min() < 0.0 or lon2.max() > TWOPI):
+        lon2 = np.where(lon2 < 0.0, lon2 + TWOPI, np.where(lon2 > TWOPI, lon2 - TWOPI, lon2))
+    lat2 /= DEG2RAD
+    lon2 /= DEG2RAD
+    return lat2, lon2
 
 
 def lattice_heights_m(terrain: Terrain, lat_deg: FloatArray, lonw_deg: FloatArray) -> FloatArray:
     """Heights SPLAT!'s GetElevation returns at points (lat, lon West), in metres (feet × 0.3048).
 
-    Per 1° tile: x = rint(ppd (lat − south)), y = ppd − 1 − rint(ppd (max_west − lonW)); a point that
-    rounds onto a tile's north row or east column belongs to the neighbour. Indices beyond the
-    terrain's data repeat its edge, as the exported tiles do.
+    Per 1° tile: x = rint(ppd (lat − south)), y = ppd − 1 − rint(ppd (max_west − lonW)). A point that
+    rounds onto a tile's north row or east column is read from the neighbour tile, which is the same
+    global lattice point, so the global index needs no case. Indices beyond the terrain's data repeat
+    its edge, as the exported tiles do.
     """
     ppd = terrain.ppd
     r0 = float(np.rint(terrain.lat0_deg * ppd))
     c0 = float(np.rint(terrain.lon0_deg * ppd))
     if abs(terrain.lat0_deg * ppd - r0) > 1e-6 or abs(terrain.lon0_deg * ppd - c0) > 1e-6:
         raise TerrainError(f"{terrain.source}: lattice origin is not on the {ppd}-per-degree SPLAT! grid")
-    south = np.floor(lat_deg)
-    x = np.rint(ppd * (lat_deg - south))
-    up = x >= ppd
-    south = np.where(up, south + 1.0, south)
-    x = np.where(up, np.rint(ppd * (lat_deg - south)), x)
-    west = np.floor(lonw_deg)
-    max_west = west + 1.0
-    lon_diff = max_west - lonw_deg
-    r = np.rint(ppd * lon_diff)
-    east = r >= ppd  # y = −1: the point belongs to the tile to the east
-    max_west = np.where(east, max_west - 1.0, max_west)
-    r = np.where(east, np.rint(ppd * (max_west - lonw_deg)), r)
-    row = south * ppd + x - r0
-    # east longitude of the lattice column: 360 − max_west + r / ppd
-    col = (360.0 - max_west) * ppd + r - c0
     n_rows, n_cols = terrain.shape
-    ri = np.clip(row, 0, n_rows - 1).astype(np.int64)
-    ci = np.clip(col, 0, n_cols - 1).astype(np.int64)
-    return (FEET_PER_METER * terrain.heights_m[ri, ci]) * METERS_PER_FOOT
+    south = np.floor(lat_deg)
+    row = np.rint(ppd * (lat_deg - south))
+    row += south * ppd - r0
+    max_west = np.floor(lonw_deg) + 1.0
+    col = np.rint(ppd * (max_west - lonw_deg))
+    col += (360.0 - max_west) * ppd - c0
+    np.clip(row, 0, n_rows - 1, out=row)
+    np.clip(col, 0, n_cols - 1, out=col)
+    flat_index = row.astype(np.int64) * n_cols + col.astype(np.int64)
+    return (FEET_PER_METER * terrain.heights_m.ravel()[flat_index]) * METERS_PER_FOOT
 
 
 def splat_profiles(terrain: Terrain, lat1: FloatArray, lonw1: FloatArray, lat2: FloatArray,
