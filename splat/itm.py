@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -81,7 +82,9 @@ class ProfileChunks:
         return sum(c.size for c in self.chunks)
 
 
-ProfileInput = ProfileBatch | ProfileChunks | Sequence[float] | Sequence[Sequence[float]] | NDArray[np.float64]
+ProfileInput = (
+    ProfileBatch | ProfileChunks | Sequence[float] | Sequence[Sequence[float]] | NDArray[np.float64]
+)
 
 
 def _as_chunks(pfl: ProfileInput) -> ProfileChunks:
@@ -96,9 +99,13 @@ def _as_chunks(pfl: ProfileInput) -> ProfileChunks:
     return ProfileChunks((ProfileBatch.from_profiles(arr),))
 
 
-def _analyze(chunks: ProfileChunks, n0: FloatArray, h_m: FloatArray) -> tuple[FloatArray, FloatArray, ProfileParams]:
+def _analyze(
+    chunks: ProfileChunks, n0: FloatArray, h_m: FloatArray
+) -> tuple[FloatArray, FloatArray, ProfileParams]:
     """Surface refractivity N_s, effective curvature γ_e and the profile parameters, chunk by chunk."""
-    parts_ns, parts_ge, parts_pp = [], [], []
+    parts_ns: list[FloatArray] = []
+    parts_ge: list[FloatArray] = []
+    parts_pp: list[ProfileParams] = []
     start = 0
     for prof in chunks.chunks:
         sl = slice(start, start + prof.size)
@@ -111,24 +118,38 @@ def _analyze(chunks: ProfileChunks, n0: FloatArray, h_m: FloatArray) -> tuple[Fl
         parts_pp.append(quick_pfl(prof, gamma_e, h_m[sl]))
     if len(parts_pp) == 1:
         return parts_ns[0], parts_ge[0], parts_pp[0]
-    pp = ProfileParams(**{f: np.concatenate([getattr(q, f) for q in parts_pp])
-                          for f in ProfileParams.__dataclass_fields__})
+    pp = ProfileParams(
+        **{f: np.concatenate([getattr(q, f) for q in parts_pp]) for f in ProfileParams.__dataclass_fields__}
+    )
     return np.concatenate(parts_ns), np.concatenate(parts_ge), pp
 
 
-def _vec(x: ArrayLike, B: int, name: str, dtype: type = np.float64) -> NDArray:
+def _vec(x: ArrayLike, B: int, name: str, dtype: type = np.float64) -> NDArray[Any]:
     """Broadcast a scalar or a length-B array to shape (B,)."""
-    a = np.asarray(x, dtype=dtype)
+    a: NDArray[Any] = np.asarray(x, dtype=dtype)
     if a.ndim == 0:
         return np.full(B, a, dtype=dtype)
     if a.shape != (B,):
-        raise ValueError(f"{name}: expected a scalar or an array of the batch's length {B}, got shape {a.shape}")
+        raise ValueError(
+            f"{name}: expected a scalar or an array of the batch's length {B}, got shape {a.shape}"
+        )
     return a
 
 
-def _validate(h_tx: FloatArray, h_rx: FloatArray, climate: IntArray, n0: FloatArray, f_mhz: FloatArray,
-              pol: IntArray, eps: FloatArray, sigma: FloatArray, mdvar: IntArray, time_pct: FloatArray,
-              location_pct: FloatArray, situation_pct: FloatArray) -> tuple[IntArray, IntArray]:
+def _validate(
+    h_tx: FloatArray,
+    h_rx: FloatArray,
+    climate: IntArray,
+    n0: FloatArray,
+    f_mhz: FloatArray,
+    pol: IntArray,
+    eps: FloatArray,
+    sigma: FloatArray,
+    mdvar: IntArray,
+    time_pct: FloatArray,
+    location_pct: FloatArray,
+    situation_pct: FloatArray,
+) -> tuple[IntArray, IntArray]:
     """Input checks of NTIA's ValidateInputs, in its order: (error code, warning flags) per link."""
     warn = np.zeros(h_tx.shape, dtype=np.int64)
     warn |= np.where((h_tx < 1.0) | (h_tx > 1000.0), WARN_TX_TERMINAL_HEIGHT, 0)
@@ -144,7 +165,10 @@ def _validate(h_tx: FloatArray, h_rx: FloatArray, climate: IntArray, n0: FloatAr
         ((pol != 0) & (pol != 1), ItmError.POLARIZATION),
         (eps < 1, ItmError.EPSILON),
         (sigma <= 0, ItmError.SIGMA),
-        ((m < 0) | ((m > 3) & (m < 10)) | ((m > 13) & (m < 20)) | ((m > 23) & (m < 30)) | (m > 33), ItmError.MDVAR),
+        (
+            (m < 0) | ((m > 3) & (m < 10)) | ((m > 13) & (m < 20)) | ((m > 23) & (m < 30)) | (m > 33),
+            ItmError.MDVAR,
+        ),
         ((situation_pct <= 0) | (situation_pct >= 100), ItmError.SITUATION),
         ((time_pct <= 0) | (time_pct >= 100), ItmError.TIME),
         ((location_pct <= 0) | (location_pct >= 100), ItmError.LOCATION),
@@ -157,8 +181,10 @@ def _validate(h_tx: FloatArray, h_rx: FloatArray, climate: IntArray, n0: FloatAr
 
 def free_space_loss_db(d_m: ArrayLike, f_mhz: ArrayLike) -> FloatArray:
     """Free-space basic transmission loss, dB: 32.45 + 20 log10 f_MHz + 20 log10 d_km."""
-    return 32.45 + 20.0 * np.log10(np.asarray(f_mhz, dtype=np.float64)) + 20.0 * np.log10(
-        np.asarray(d_m, dtype=np.float64) / 1000.0
+    return (
+        32.45
+        + 20.0 * np.log10(np.asarray(f_mhz, dtype=np.float64))
+        + 20.0 * np.log10(np.asarray(d_m, dtype=np.float64) / 1000.0)
     )
 
 
@@ -218,11 +244,23 @@ def point_to_point(
             pp.theta_hzn, fv, z_g, pp.d_hzn_m, pp.h_e_m, gamma_e, n_s, pp.delta_h_m, h_m, pp.d_m
         )
         a_fs = free_space_loss_db(pp.d_m, fv)
-        var, warn_v = variability_db(t_pct, l_pct, s_pct, pp.h_e_m, pp.delta_h_m, fv, pp.d_m, a_ref, clim, mdv)
+        var, warn_v = variability_db(
+            t_pct, l_pct, s_pct, pp.h_e_m, pp.delta_h_m, fv, pp.d_m, a_ref, clim, mdv
+        )
     err = np.where(err == 0, err_lr, err)
     warn = warn | warn_lr | warn_v
     loss = np.where(err == 0, var + a_fs, np.nan)
     return ItmResult(
-        loss_db=loss, mode=np.where(err == 0, mode, 0), warnings=warn, error=err, a_ref_db=a_ref, a_fs_db=a_fs,
-        d_m=pp.d_m, theta_hzn=pp.theta_hzn, d_hzn_m=pp.d_hzn_m, h_e_m=pp.h_e_m, n_s=n_s, delta_h_m=pp.delta_h_m,
+        loss_db=loss,
+        mode=np.where(err == 0, mode, 0),
+        warnings=warn,
+        error=err,
+        a_ref_db=a_ref,
+        a_fs_db=a_fs,
+        d_m=pp.d_m,
+        theta_hzn=pp.theta_hzn,
+        d_hzn_m=pp.d_hzn_m,
+        h_e_m=pp.h_e_m,
+        n_s=n_s,
+        delta_h_m=pp.delta_h_m,
     )

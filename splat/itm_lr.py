@@ -55,8 +55,9 @@ def fresnel_db(v2: FloatArray) -> FloatArray:
         return np.where(v2 < 5.76, 6.02 + 9.11 * np.sqrt(v2) - 1.27 * v2, 12.953 + 10 * np.log10(v2))
 
 
-def knife_edge_db(d_m: FloatArray, f_mhz: FloatArray, a_e_m: FloatArray, theta_los: FloatArray,
-                  d_hzn_m: FloatArray) -> FloatArray:
+def knife_edge_db(
+    d_m: FloatArray, f_mhz: FloatArray, a_e_m: FloatArray, theta_los: FloatArray, d_hzn_m: FloatArray
+) -> FloatArray:
     """Double knife-edge diffraction loss at distance d, dB."""
     d_ml = d_hzn_m[:, 0] + d_hzn_m[:, 1]
     theta_nlos = d_m / a_e_m - theta_los
@@ -80,8 +81,15 @@ def height_function_db(x_km: FloatArray, k: FloatArray) -> FloatArray:
     return np.where(x_km < 200.0, low, high)
 
 
-def smooth_earth_db(d_m: FloatArray, f_mhz: FloatArray, a_e_m: FloatArray, theta_los: FloatArray,
-                    d_hzn_m: FloatArray, h_e_m: FloatArray, z_g: ComplexArray) -> FloatArray:
+def smooth_earth_db(
+    d_m: FloatArray,
+    f_mhz: FloatArray,
+    a_e_m: FloatArray,
+    theta_los: FloatArray,
+    d_hzn_m: FloatArray,
+    h_e_m: FloatArray,
+    z_g: ComplexArray,
+) -> FloatArray:
     """Smooth-earth diffraction loss by Vogler's three-radii method, dB."""
     theta_nlos = d_m / a_e_m - theta_los
     d_ml = d_hzn_m[:, 0] + d_hzn_m[:, 1]
@@ -104,9 +112,18 @@ def smooth_earth_db(d_m: FloatArray, f_mhz: FloatArray, a_e_m: FloatArray, theta
     return g_x - height_function_db(x1, kk[1]) - height_function_db(x2, kk[2]) - 20
 
 
-def diffraction_db(d_m: FloatArray, d_hzn_m: FloatArray, h_e_m: FloatArray, z_g: ComplexArray,
-                   a_e_m: FloatArray, delta_h_m: FloatArray, h_m: FloatArray, theta_los: FloatArray,
-                   d_sml_m: FloatArray, f_mhz: FloatArray) -> FloatArray:
+def diffraction_db(
+    d_m: FloatArray,
+    d_hzn_m: FloatArray,
+    h_e_m: FloatArray,
+    z_g: ComplexArray,
+    a_e_m: FloatArray,
+    delta_h_m: FloatArray,
+    h_m: FloatArray,
+    theta_los: FloatArray,
+    d_sml_m: FloatArray,
+    f_mhz: FloatArray,
+) -> FloatArray:
     """Diffraction loss at distance d (point-to-point mode): weighted knife edge and smooth earth, dB."""
     a_k = knife_edge_db(d_m, f_mhz, a_e_m, theta_los, d_hzn_m)
     a_se = smooth_earth_db(d_m, f_mhz, a_e_m, theta_los, d_hzn_m, h_e_m, z_g)
@@ -123,8 +140,16 @@ def diffraction_db(d_m: FloatArray, d_hzn_m: FloatArray, h_e_m: FloatArray, z_g:
     return w * a_se + (1.0 - w) * a_k + a_fo
 
 
-def line_of_sight_db(d_m: FloatArray, h_e_m: FloatArray, z_g: ComplexArray, delta_h_m: FloatArray,
-                     m_d: FloatArray, a_d0: FloatArray, d_sml_m: FloatArray, f_mhz: FloatArray) -> FloatArray:
+def line_of_sight_db(
+    d_m: FloatArray,
+    h_e_m: FloatArray,
+    z_g: ComplexArray,
+    delta_h_m: FloatArray,
+    m_d: FloatArray,
+    a_d0: FloatArray,
+    d_sml_m: FloatArray,
+    f_mhz: FloatArray,
+) -> FloatArray:
     """Line-of-sight loss: two-ray with rough-ground reflection blended with extended diffraction, dB."""
     sig = sigma_h_m(terrain_roughness_m(d_m, delta_h_m))
     wn = f_mhz / 47.7
@@ -169,9 +194,17 @@ def _f_function_db(td: FloatArray) -> FloatArray:
     return a + b * td + c * np.log10(td)
 
 
-def troposcatter_db(d_m: FloatArray, theta_hzn: FloatArray, d_hzn_m: FloatArray, h_e_m: FloatArray,
-                    a_e_m: FloatArray, n_s: FloatArray, f_mhz: FloatArray, theta_los: FloatArray,
-                    h0_in: FloatArray) -> tuple[FloatArray, FloatArray]:
+def troposcatter_db(
+    d_m: FloatArray,
+    theta_hzn: FloatArray,
+    d_hzn_m: FloatArray,
+    h_e_m: FloatArray,
+    a_e_m: FloatArray,
+    n_s: FloatArray,
+    f_mhz: FloatArray,
+    theta_los: FloatArray,
+    h0_in: FloatArray,
+) -> tuple[FloatArray, FloatArray]:
     """Troposcatter loss at distance d, dB, and the H_0 carried to the next call (TroposcatterLoss)."""
     wn = f_mhz / 47.7
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
@@ -194,7 +227,9 @@ def troposcatter_db(d_m: FloatArray, theta_hzn: FloatArray, d_hzn_m: FloatArray,
         h00 = (h0_db(r1, eta_s) + h0_db(r2, eta_s)) / 2
         dh0 = np.minimum(h00, 6.0 * (0.6 - np.log10(np.maximum(eta_s, 1.0))) * np.log10(s) * np.log10(q))
         hh = np.maximum(h00 + dh0, 0.0)
-        special = 10 * np.log10(((1.0 + SQRT2 / r1) * (1.0 + SQRT2 / r2)) ** 2 * (r1 + r2) / (r1 + r2 + 2 * SQRT2))
+        special = 10 * np.log10(
+            ((1.0 + SQRT2 / r1) * (1.0 + SQRT2 / r2)) ** 2 * (r1 + r2) / (r1 + r2 + 2 * SQRT2)
+        )
         hh = np.where(eta_s < 1.0, eta_s * hh + (1.0 - eta_s) * special, hh)
         hh = np.where((hh > 15.0) & (h0_in >= 0.0), h0_in, hh)
         hh = np.where(h0_in > 15.0, h0_in, hh)
@@ -211,10 +246,18 @@ def troposcatter_db(d_m: FloatArray, theta_hzn: FloatArray, d_hzn_m: FloatArray,
     return loss, h0_out
 
 
-def longley_rice(theta_hzn: FloatArray, f_mhz: FloatArray, z_g: ComplexArray, d_hzn_m: FloatArray,
-                 h_e_m: FloatArray, gamma_e: FloatArray, n_s: FloatArray, delta_h_m: FloatArray,
-                 h_m: FloatArray, d_m: FloatArray) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64],
-                                                            NDArray[np.int64]]:
+def longley_rice(
+    theta_hzn: FloatArray,
+    f_mhz: FloatArray,
+    z_g: ComplexArray,
+    d_hzn_m: FloatArray,
+    h_e_m: FloatArray,
+    gamma_e: FloatArray,
+    n_s: FloatArray,
+    delta_h_m: FloatArray,
+    h_m: FloatArray,
+    d_m: FloatArray,
+) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
     """Reference attenuation A_ref (dB), propagation mode, warning flags and error code (0 = none)."""
     B = d_m.shape[0]
     warn = np.zeros(B, dtype=np.int64)
@@ -262,8 +305,11 @@ def longley_rice(theta_hzn: FloatArray, f_mhz: FloatArray, z_g: ComplexArray, d_
         use0 = d0 < d1
         a0 = line_of_sight_db(d0, h_e_m, z_g, delta_h_m, m_d, a_d0, d_sml, f_mhz)
         q = np.log(d_sml / d0)
-        k2 = np.maximum(0.0, ((d_sml - d0) * (a1 - a0) - (d1 - d0) * (a_sml - a0))
-                        / ((d_sml - d0) * np.log(d1 / d0) - (d1 - d0) * q))
+        k2 = np.maximum(
+            0.0,
+            ((d_sml - d0) * (a1 - a0) - (d1 - d0) * (a_sml - a0))
+            / ((d_sml - d0) * np.log(d1 / d0) - (d1 - d0) * q),
+        )
         flag = use0 & ((a_d0 > 0.0) | (k2 > 0.0))
         k1 = (a_sml - a0 - k2 * q) / (d_sml - d0)
         neg = k1 < 0.0
@@ -284,7 +330,9 @@ def longley_rice(theta_hzn: FloatArray, f_mhz: FloatArray, z_g: ComplexArray, d_
         a5, _ = troposcatter_db(d5, theta_hzn, d_hzn_m, h_e_m, a_e, n_s, f_mhz, theta_los, h0)
         ok = a5 < 1000.0
         m_s = np.where(ok, (a6 - a5) / 200e3, m_d)
-        d_x = np.maximum(np.maximum(d_sml, d_ml + 1.088 * cube * np.log(f_mhz)), (a5 - a_d0 - m_s * d5) / (m_d - m_s))
+        d_x = np.maximum(
+            np.maximum(d_sml, d_ml + 1.088 * cube * np.log(f_mhz)), (a5 - a_d0 - m_s * d5) / (m_d - m_s)
+        )
         d_x = np.where(ok, d_x, 10e6)
         a_s0 = np.where(ok, (m_d - m_s) * d_x + a_d0, a_d0)
         tropo = d_m > d_x

@@ -50,7 +50,9 @@ class ProfileBatch:
             n[b] = int(a[0])
             step[b] = a[1]
             if n[b] < 1 or a.size != n[b] + 3:
-                raise ValueError(f"profile {b}: pfl[0] = {a[0]} intervals needs {int(a[0]) + 3} values, got {a.size}")
+                raise ValueError(
+                    f"profile {b}: pfl[0] = {a[0]} intervals needs {int(a[0]) + 3} values, got {a.size}"
+                )
             width = max(width, n[b] + 1)
         heights = np.empty((len(arrs), width), dtype=np.float64)
         for b, a in enumerate(arrs):
@@ -70,7 +72,7 @@ class ProfileParams:
     delta_h_m: FloatArray
 
 
-def _fdim(a: FloatArray, b: FloatArray | float) -> FloatArray:
+def _fdim(a: NDArray[np.floating], b: NDArray[np.floating] | float) -> FloatArray:
     """C ``fdim``: a − b where a > b, else 0."""
     return np.where(a > b, a - b, 0.0)
 
@@ -85,9 +87,7 @@ def mean_system_height_m(prof: ProfileBatch) -> FloatArray:
     return total / (n - 2 * p10 + 1)
 
 
-def find_horizons(
-    prof: ProfileBatch, a_e_m: FloatArray, h_m: FloatArray
-) -> tuple[FloatArray, FloatArray]:
+def find_horizons(prof: ProfileBatch, a_e_m: FloatArray, h_m: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Terminal horizon angles (rad) and distances (m), each (B, 2); distances as running sums."""
     n, xi, hts = prof.n, prof.step_m, prof.heights_m
     B, P = hts.shape

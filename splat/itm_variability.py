@@ -19,33 +19,49 @@ MOBILE_MODE = 2
 BROADCAST_MODE = 3
 
 # Climate curves, one column per radio climate 1–7 (TN101 Fig. 10.13, TN101v2 Eqns III.69–70).
-_ALL_YEAR = np.array([
-    [-9.67, -0.62, 1.26, -9.21, -0.62, -0.39, 3.15],
-    [12.7, 9.19, 15.5, 9.05, 9.19, 2.86, 857.9],
-    [144.9e3, 228.9e3, 262.6e3, 84.1e3, 228.9e3, 141.7e3, 2222.e3],
-    [190.3e3, 205.2e3, 185.2e3, 101.1e3, 205.2e3, 315.9e3, 164.8e3],
-    [133.8e3, 143.6e3, 99.8e3, 98.6e3, 143.6e3, 167.4e3, 116.3e3],
-])
-_BSM = np.array([
-    [2.13, 2.66, 6.11, 1.98, 2.68, 6.86, 8.51],
-    [159.5, 7.67, 6.65, 13.11, 7.16, 10.38, 169.8],
-    [762.2e3, 100.4e3, 138.2e3, 139.1e3, 93.7e3, 187.8e3, 609.8e3],
-    [123.6e3, 172.5e3, 242.2e3, 132.7e3, 186.8e3, 169.6e3, 119.9e3],
-    [94.5e3, 136.4e3, 178.6e3, 193.5e3, 133.5e3, 108.9e3, 106.6e3],
-])
-_BSP = np.array([
-    [2.11, 6.87, 10.08, 3.68, 4.75, 8.58, 8.43],
-    [102.3, 15.53, 9.60, 159.3, 8.12, 13.97, 8.19],
-    [636.9e3, 138.7e3, 165.3e3, 464.4e3, 93.2e3, 216.0e3, 136.2e3],
-    [134.8e3, 143.7e3, 225.7e3, 93.1e3, 135.9e3, 152.0e3, 188.5e3],
-    [95.6e3, 98.6e3, 129.7e3, 94.2e3, 113.4e3, 122.7e3, 122.9e3],
-])
+_ALL_YEAR = np.array(
+    [
+        [-9.67, -0.62, 1.26, -9.21, -0.62, -0.39, 3.15],
+        [12.7, 9.19, 15.5, 9.05, 9.19, 2.86, 857.9],
+        [144.9e3, 228.9e3, 262.6e3, 84.1e3, 228.9e3, 141.7e3, 2222.0e3],
+        [190.3e3, 205.2e3, 185.2e3, 101.1e3, 205.2e3, 315.9e3, 164.8e3],
+        [133.8e3, 143.6e3, 99.8e3, 98.6e3, 143.6e3, 167.4e3, 116.3e3],
+    ]
+)
+_BSM = np.array(
+    [
+        [2.13, 2.66, 6.11, 1.98, 2.68, 6.86, 8.51],
+        [159.5, 7.67, 6.65, 13.11, 7.16, 10.38, 169.8],
+        [762.2e3, 100.4e3, 138.2e3, 139.1e3, 93.7e3, 187.8e3, 609.8e3],
+        [123.6e3, 172.5e3, 242.2e3, 132.7e3, 186.8e3, 169.6e3, 119.9e3],
+        [94.5e3, 136.4e3, 178.6e3, 193.5e3, 133.5e3, 108.9e3, 106.6e3],
+    ]
+)
+_BSP = np.array(
+    [
+        [2.11, 6.87, 10.08, 3.68, 4.75, 8.58, 8.43],
+        [102.3, 15.53, 9.60, 159.3, 8.12, 13.97, 8.19],
+        [636.9e3, 138.7e3, 165.3e3, 464.4e3, 93.2e3, 216.0e3, 136.2e3],
+        [134.8e3, 143.7e3, 225.7e3, 93.1e3, 135.9e3, 152.0e3, 188.5e3],
+        [95.6e3, 98.6e3, 129.7e3, 94.2e3, 113.4e3, 122.7e3, 122.9e3],
+    ]
+)
 _C_D = np.array([1.224, 0.801, 1.380, 1.000, 1.224, 1.518, 1.518])
 _Z_D = np.array([1.282, 2.161, 1.282, 20.0, 1.282, 1.282, 1.282])
-_BFM = np.array([[1.0, 1.0, 1.0, 1.0, 0.92, 1.0, 1.0], [0.0, 0.0, 0.0, 0.0, 0.25, 0.0, 0.0],
-                 [0.0, 0.0, 0.0, 0.0, 1.77, 0.0, 0.0]])
-_BFP = np.array([[1.0, 0.93, 1.0, 0.93, 0.93, 1.0, 1.0], [0.0, 0.31, 0.0, 0.19, 0.31, 0.0, 0.0],
-                 [0.0, 2.00, 0.0, 1.79, 2.00, 0.0, 0.0]])
+_BFM = np.array(
+    [
+        [1.0, 1.0, 1.0, 1.0, 0.92, 1.0, 1.0],
+        [0.0, 0.0, 0.0, 0.0, 0.25, 0.0, 0.0],
+        [0.0, 0.0, 0.0, 0.0, 1.77, 0.0, 0.0],
+    ]
+)
+_BFP = np.array(
+    [
+        [1.0, 0.93, 1.0, 0.93, 0.93, 1.0, 1.0],
+        [0.0, 0.31, 0.0, 0.19, 0.31, 0.0, 0.0],
+        [0.0, 2.00, 0.0, 1.79, 2.00, 0.0, 0.0],
+    ]
+)
 
 
 def inverse_ccdf(q: FloatArray) -> FloatArray:
@@ -65,16 +81,27 @@ def _curve(c: FloatArray, d_e_m: FloatArray) -> FloatArray:
     return (c1 + c2 / (1.0 + ((d_e_m - x2) / x3) ** 2)) * r2 / (1.0 + r2)
 
 
-def variability_db(time_pct: FloatArray, location_pct: FloatArray, situation_pct: FloatArray, h_e_m: FloatArray,
-                   delta_h_m: FloatArray, f_mhz: FloatArray, d_m: FloatArray, a_ref_db: FloatArray,
-                   climate: IntArray, mdvar: IntArray) -> tuple[FloatArray, IntArray]:
+def variability_db(
+    time_pct: FloatArray,
+    location_pct: FloatArray,
+    situation_pct: FloatArray,
+    h_e_m: FloatArray,
+    delta_h_m: FloatArray,
+    f_mhz: FloatArray,
+    d_m: FloatArray,
+    a_ref_db: FloatArray,
+    climate: IntArray,
+    mdvar: IntArray,
+) -> tuple[FloatArray, IntArray]:
     """Loss relative to free space at the requested quantiles (ITM Variability), dB, and warnings."""
     z_t = inverse_ccdf(time_pct / 100)
     z_l = inverse_ccdf(location_pct / 100)
     z_s = inverse_ccdf(situation_pct / 100)
     ci = climate - 1
     wn = f_mhz / 47.7
-    d_ex = np.sqrt(2 * A_9000_M * h_e_m[:, 0]) + np.sqrt(2 * A_9000_M * h_e_m[:, 1]) + (575.7e12 / wn) ** THIRD
+    d_ex = (
+        np.sqrt(2 * A_9000_M * h_e_m[:, 0]) + np.sqrt(2 * A_9000_M * h_e_m[:, 1]) + (575.7e12 / wn) ** THIRD
+    )
     d_e = np.where(d_m < d_ex, 130e3 * d_m / d_ex, 130e3 + d_m - d_ex)
 
     plus20 = mdvar >= 20
@@ -105,10 +132,16 @@ def variability_db(time_pct: FloatArray, location_pct: FloatArray, situation_pct
     y_t = sigma_t * z_t
 
     y_s_temp = sigma_s**2 + y_t**2 / (7.8 + z_s**2) + y_l**2 / (24.0 + z_s**2)
-    y_r = np.where(single, 0.0, np.where(accidental, y_t,
-                                         np.where(mobile, np.sqrt(sigma_t**2 + sigma_l**2) * z_t, y_t + y_l)))
-    y_s = np.where(single, np.sqrt(sigma_t**2 + sigma_l**2 + y_s_temp) * z_s,
-                   np.where(accidental, np.sqrt(sigma_l**2 + y_s_temp) * z_s, np.sqrt(y_s_temp) * z_s))
+    y_r = np.where(
+        single,
+        0.0,
+        np.where(accidental, y_t, np.where(mobile, np.sqrt(sigma_t**2 + sigma_l**2) * z_t, y_t + y_l)),
+    )
+    y_s = np.where(
+        single,
+        np.sqrt(sigma_t**2 + sigma_l**2 + y_s_temp) * z_s,
+        np.where(accidental, np.sqrt(sigma_l**2 + y_s_temp) * z_s, np.sqrt(y_s_temp) * z_s),
+    )
     result = a_ref_db - v_med - y_r - y_s
     result = np.where(result < 0.0, result * (29.0 - result) / (29.0 - 10.0 * result), result)
     return result, warn

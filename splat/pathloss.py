@@ -120,22 +120,42 @@ def links_from_enu(terrain: Terrain, frame: EnuFrame, tx_enu_m: ArrayLike, rx_en
     agl = np.maximum(agl, MIN_AGL_M)
     warn = np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64)
     return Links(
-        tx_lat_deg=lat_c[:B], tx_lonw_deg=lonw_c[:B], tx_agl_m=agl[:B],
-        rx_lat_deg=lat_c[B:], rx_lonw_deg=lonw_c[B:], rx_agl_m=agl[B:],
-        distance_m=np.linalg.norm(rx - tx, axis=1), warnings=warn,
+        tx_lat_deg=lat_c[:B],
+        tx_lonw_deg=lonw_c[:B],
+        tx_agl_m=agl[:B],
+        rx_lat_deg=lat_c[B:],
+        rx_lonw_deg=lonw_c[B:],
+        rx_agl_m=agl[B:],
+        distance_m=np.linalg.norm(rx - tx, axis=1),
+        warnings=warn,
     )
 
 
-def links_from_geodetic(terrain: Terrain, tx_lat_deg: ArrayLike, tx_lon_deg: ArrayLike, tx_agl_m: ArrayLike,
-                        rx_lat_deg: ArrayLike, rx_lon_deg: ArrayLike, rx_agl_m: ArrayLike) -> Links:
+def links_from_geodetic(
+    terrain: Terrain,
+    tx_lat_deg: ArrayLike,
+    tx_lon_deg: ArrayLike,
+    tx_agl_m: ArrayLike,
+    rx_lat_deg: ArrayLike,
+    rx_lon_deg: ArrayLike,
+    rx_agl_m: ArrayLike,
+) -> Links:
     """Links from geodetic sites (east-positive longitude, antenna height above ground in metres)."""
-    lat = np.concatenate([np.atleast_1d(np.asarray(tx_lat_deg, float)), np.atleast_1d(np.asarray(rx_lat_deg, float))])
-    lon = np.concatenate([np.atleast_1d(np.asarray(tx_lon_deg, float)), np.atleast_1d(np.asarray(rx_lon_deg, float))])
+    lat = np.concatenate(
+        [np.atleast_1d(np.asarray(tx_lat_deg, float)), np.atleast_1d(np.asarray(rx_lat_deg, float))]
+    )
+    lon = np.concatenate(
+        [np.atleast_1d(np.asarray(tx_lon_deg, float)), np.atleast_1d(np.asarray(rx_lon_deg, float))]
+    )
     B = lat.shape[0] // 2
     terrain.nearest_index(lat, lon)
     lat_c, lonw_c = canonical_sites(lat, lon)
-    agl_in = np.concatenate([np.broadcast_to(np.asarray(tx_agl_m, float), (B,)),
-                             np.broadcast_to(np.asarray(rx_agl_m, float), (B,))])
+    agl_in = np.concatenate(
+        [
+            np.broadcast_to(np.asarray(tx_agl_m, float), (B,)),
+            np.broadcast_to(np.asarray(rx_agl_m, float), (B,)),
+        ]
+    )
     raised = agl_in < MIN_AGL_M
     agl = np.maximum(agl_in, MIN_AGL_M)
     ground = lattice_heights_m(terrain, lat_c, lonw_c)
@@ -143,9 +163,14 @@ def links_from_geodetic(terrain: Terrain, tx_lat_deg: ArrayLike, tx_lon_deg: Arr
     horiz = geo.total_mi * METERS_PER_MILE
     dz = (ground[B:] + agl[B:]) - (ground[:B] + agl[:B])
     return Links(
-        tx_lat_deg=lat_c[:B], tx_lonw_deg=lonw_c[:B], tx_agl_m=agl[:B],
-        rx_lat_deg=lat_c[B:], rx_lonw_deg=lonw_c[B:], rx_agl_m=agl[B:],
-        distance_m=np.hypot(horiz, dz), warnings=np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64),
+        tx_lat_deg=lat_c[:B],
+        tx_lonw_deg=lonw_c[:B],
+        tx_agl_m=agl[:B],
+        rx_lat_deg=lat_c[B:],
+        rx_lonw_deg=lonw_c[B:],
+        rx_agl_m=agl[B:],
+        distance_m=np.hypot(horiz, dz),
+        warnings=np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64),
     )
 
 
@@ -175,8 +200,14 @@ class PathLossModel(ABC):
 class ItmModel(PathLossModel):
     """In-process Longley-Rice on SPLAT!-compatible (default) or full terrain profiles."""
 
-    def __init__(self, terrain: Terrain, frame: EnuFrame | None, params: RadioParams | None = None,
-                 *, profile: str = "splat") -> None:
+    def __init__(
+        self,
+        terrain: Terrain,
+        frame: EnuFrame | None,
+        params: RadioParams | None = None,
+        *,
+        profile: str = "splat",
+    ) -> None:
         super().__init__(terrain, frame, params)
         if profile not in ("splat", "full"):
             raise ValueError(f"profile must be 'splat' or 'full', got {profile!r}")
@@ -189,7 +220,9 @@ class ItmModel(PathLossModel):
         padded profile matrices stay close to the real work; the rest runs on the whole batch.
         """
         t = self.terrain
-        geo, _ = path_geometry(links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg, t.ppd)
+        geo, _ = path_geometry(
+            links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg, t.ppd
+        )
         B = links.size
         order = np.argsort(geo.n_loop, kind="stable")
         n_chunks = int(np.clip(B // CHUNK_LINKS, 1, MAX_CHUNKS))
@@ -202,9 +235,19 @@ class ItmModel(PathLossModel):
             chunks.append(prof[0] if isinstance(prof, tuple) else prof)
         p = self.params
         res = point_to_point(
-            ProfileChunks(tuple(chunks)), sorted_links.tx_agl_m, sorted_links.rx_agl_m, climate=p.climate,
-            n0=p.n0, f_mhz=p.f_mhz, pol=p.pol, eps=p.eps, sigma=p.sigma_s_per_m, mdvar=12,
-            time_pct=100.0 * p.time_frac, location_pct=50.0, situation_pct=100.0 * p.situation_frac,
+            ProfileChunks(tuple(chunks)),
+            sorted_links.tx_agl_m,
+            sorted_links.rx_agl_m,
+            climate=p.climate,
+            n0=p.n0,
+            f_mhz=p.f_mhz,
+            pol=p.pol,
+            eps=p.eps,
+            sigma=p.sigma_s_per_m,
+            mdvar=12,
+            time_pct=100.0 * p.time_frac,
+            location_pct=50.0,
+            situation_pct=100.0 * p.situation_frac,
         )
         n_itm = np.concatenate([c.n for c in chunks])
         short = n_itm < MIN_SPLAT_INTERVALS
@@ -221,5 +264,14 @@ class ItmModel(PathLossModel):
         )
 
 
-__all__ = ["DEG2RAD", "EARTH_RADIUS_MI", "ItmModel", "LinkLoss", "Links", "PathLossModel", "RadioParams",
-           "links_from_enu", "links_from_geodetic"]
+__all__ = [
+    "DEG2RAD",
+    "EARTH_RADIUS_MI",
+    "ItmModel",
+    "LinkLoss",
+    "Links",
+    "PathLossModel",
+    "RadioParams",
+    "links_from_enu",
+    "links_from_geodetic",
+]

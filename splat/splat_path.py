@@ -66,8 +66,9 @@ def canonical_sites(lat_deg: FloatArray, lon_east_deg: FloatArray) -> tuple[Floa
     return guard_latitude(canonical_coord(lat_deg)), canonical_coord(lon_w)
 
 
-def path_geometry(lat1_deg: FloatArray, lonw1_deg: FloatArray, lat2_deg: FloatArray, lonw2_deg: FloatArray,
-                  ppd: int) -> tuple[PathGeometry, FloatArray]:
+def path_geometry(
+    lat1_deg: FloatArray, lonw1_deg: FloatArray, lat2_deg: FloatArray, lonw2_deg: FloatArray, ppd: int
+) -> tuple[PathGeometry, FloatArray]:
     """Distance, sample count and azimuth (rad) of each path, as SPLAT!'s Distance/Azimuth/ReadPath."""
     lat1, lon1 = lat1_deg * DEG2RAD, lonw1_deg * DEG2RAD
     lat2, lon2 = lat2_deg * DEG2RAD, lonw2_deg * DEG2RAD
@@ -104,8 +105,9 @@ def _cos_sin_small(beta: FloatArray) -> tuple[FloatArray, FloatArray]:
     return cos_b, sin_b
 
 
-def _sample_points(lat1: FloatArray, lon1: FloatArray, azimuth: FloatArray,
-                   dist_mi: FloatArray) -> tuple[FloatArray, FloatArray]:
+def _sample_points(
+    lat1: FloatArray, lon1: FloatArray, azimuth: FloatArray, dist_mi: FloatArray
+) -> tuple[FloatArray, FloatArray]:
     """Great-circle points at dist_mi (B, S) from (lat1, lon1) (rad, West) along azimuth: degrees.
 
     SPLAT!'s ReadPath formulas; sin(lat2) and cos(lat2) are taken from the arcsine's argument
@@ -166,8 +168,9 @@ def lattice_heights_m(terrain: Terrain, lat_deg: FloatArray, lonw_deg: FloatArra
     return (FEET_PER_METER * terrain.heights_m.ravel()[flat_index]) * METERS_PER_FOOT
 
 
-def splat_profiles(terrain: Terrain, lat1: FloatArray, lonw1: FloatArray, lat2: FloatArray,
-                   lonw2: FloatArray) -> tuple[ProfileBatch, IntArray]:
+def splat_profiles(
+    terrain: Terrain, lat1: FloatArray, lonw1: FloatArray, lat2: FloatArray, lonw2: FloatArray
+) -> tuple[ProfileBatch, IntArray]:
     """The profiles SPLAT! 1.4.2 hands ITM for its reported loss, and each link's loop sample count."""
     geo, azimuth = path_geometry(lat1, lonw1, lat2, lonw2, terrain.ppd)
     k = geo.n_loop
@@ -183,8 +186,9 @@ def splat_profiles(terrain: Terrain, lat1: FloatArray, lonw1: FloatArray, lat2: 
     return ProfileBatch(n=n_itm.astype(np.int64), step_m=step_m, heights_m=heights), k
 
 
-def full_profiles(terrain: Terrain, lat1: FloatArray, lonw1: FloatArray, lat2: FloatArray,
-                  lonw2: FloatArray) -> ProfileBatch:
+def full_profiles(
+    terrain: Terrain, lat1: FloatArray, lonw1: FloatArray, lat2: FloatArray, lonw2: FloatArray
+) -> ProfileBatch:
     """Profiles to the exact receiver point: ceil(pixel count) equal intervals along the great circle."""
     geo, azimuth = path_geometry(lat1, lonw1, lat2, lonw2, terrain.ppd)
     n = np.maximum(np.ceil(geo.path_length).astype(np.int64), 1)

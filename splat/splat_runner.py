@@ -67,16 +67,23 @@ def parse_report(text: str, where: str) -> SplatReport:
     mode = _MODE_RE.search(text)
     err = _ERR_RE.search(text)
     if loss is None or len(grounds) < 2 or mode is None:
-        raise PropagationError(f"{where}: SPLAT! report lacks a path-loss, ground or mode line:\n{text[-2000:]}")
+        raise PropagationError(
+            f"{where}: SPLAT! report lacks a path-loss, ground or mode line:\n{text[-2000:]}"
+        )
     return SplatReport(
-        loss_db=float(loss.group(1)), mode=mode.group(1).strip(), error_number=int(err.group(1)) if err else -1,
-        ground_tx_m=float(grounds[0]), ground_rx_m=float(grounds[1]),
+        loss_db=float(loss.group(1)),
+        mode=mode.group(1).strip(),
+        error_number=int(err.group(1)) if err else -1,
+        ground_tx_m=float(grounds[0]),
+        ground_rx_m=float(grounds[1]),
     )
 
 
 def write_site(path: Path, name: str, lat_deg: float, lonw_deg: float, agl_m: float) -> None:
     """Write a .qth: name, latitude, longitude West, antenna height above ground in feet."""
-    path.write_text(f"{name}\n{lat_deg:.10f}\n{lonw_deg:.10f}\n{agl_m * FEET_PER_METER:.6f}\n", encoding="ascii")
+    path.write_text(
+        f"{name}\n{lat_deg:.10f}\n{lonw_deg:.10f}\n{agl_m * FEET_PER_METER:.6f}\n", encoding="ascii"
+    )
 
 
 def write_lrp(path: Path, p: RadioParams) -> None:
@@ -88,9 +95,17 @@ def write_lrp(path: Path, p: RadioParams) -> None:
 class SplatModel(PathLossModel):
     """Run the real SPLAT! on exported tiles of the terrain, in parallel, one link per process."""
 
-    def __init__(self, terrain: Terrain, frame: EnuFrame | None, params: RadioParams | None = None, *,
-                 model: str = "itm", workers: int | None = None, timeout_s: float = 60.0,
-                 binary: str = SPLAT_BINARY) -> None:
+    def __init__(
+        self,
+        terrain: Terrain,
+        frame: EnuFrame | None,
+        params: RadioParams | None = None,
+        *,
+        model: str = "itm",
+        workers: int | None = None,
+        timeout_s: float = 60.0,
+        binary: str = SPLAT_BINARY,
+    ) -> None:
         super().__init__(terrain, frame, params)
         if model not in ("itm", "itwom"):
             raise ValueError(f"model must be 'itm' or 'itwom', got {model!r}")
@@ -109,8 +124,13 @@ class SplatModel(PathLossModel):
             if self._tiles is None:
                 tiles = tempfile.TemporaryDirectory(prefix="uavrelay-sdf-")
                 lat_min, lat_max, lon_min, lon_max = self.terrain.bounds
-                write_sdf_tiles(self.terrain, tiles.name, lat_range_deg=(lat_min, lat_max),
-                                lon_range_deg=(lon_min, lon_max), hd=self.terrain.ppd == 3600)
+                write_sdf_tiles(
+                    self.terrain,
+                    tiles.name,
+                    lat_range_deg=(lat_min, lat_max),
+                    lon_range_deg=(lon_min, lon_max),
+                    hd=self.terrain.ppd == 3600,
+                )
                 self._tiles = tiles
             return Path(self._tiles.name)
 
@@ -123,7 +143,9 @@ class SplatModel(PathLossModel):
     def run_one(self, tx: tuple[float, float, float], rx: tuple[float, float, float]) -> SplatReport:
         """Run SPLAT! for one link (lat, lon West, AGL m per end) and parse its report."""
         if not splat_available(self.binary):
-            raise PropagationError(f"the SPLAT! program '{self.binary}' is not installed (apt-get install splat)")
+            raise PropagationError(
+                f"the SPLAT! program '{self.binary}' is not installed (apt-get install splat)"
+            )
         tiles = self.tile_dir()
         with tempfile.TemporaryDirectory(prefix="uavrelay-splat-") as work:
             wd = Path(work)
@@ -135,21 +157,30 @@ class SplatModel(PathLossModel):
                 cmd.append("-olditm")
             where = f"SPLAT! link tx={tx} rx={rx}"
             try:
-                proc = subprocess.run(cmd, cwd=wd, capture_output=True, text=True, timeout=self.timeout_s,
-                                      stdin=subprocess.DEVNULL, check=False)
+                proc = subprocess.run(
+                    cmd,
+                    cwd=wd,
+                    capture_output=True,
+                    text=True,
+                    timeout=self.timeout_s,
+                    stdin=subprocess.DEVNULL,
+                    check=False,
+                )
             except subprocess.TimeoutExpired as exc:
-                raise PropagationError(f"{where}: timed out after {self.timeout_s} s; output:\n{exc.stdout!r}") from exc
+                raise PropagationError(
+                    f"{where}: timed out after {self.timeout_s} s; output:\n{exc.stdout!r}"
+                ) from exc
             report = wd / "tx-to-rx.txt"
             if proc.returncode != 0 or not report.exists():
-                raise PropagationError(
-                    f"{where}: exit {proc.returncode}, no report; output:\n{proc.stdout[-2000:]}{proc.stderr[-2000:]}"
-                )
+                output = proc.stdout[-2000:] + proc.stderr[-2000:]
+                raise PropagationError(f"{where}: exit {proc.returncode}, no report; output:\n{output}")
             return parse_report(report.read_text(errors="replace"), where)
 
     def evaluate_links(self, links: Links) -> LinkLoss:
         """Run every link that SPLAT! can handle; shorter ones get free space at the true distance."""
-        geo, _ = path_geometry(links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg,
-                               self.terrain.ppd)
+        geo, _ = path_geometry(
+            links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg, self.terrain.ppd
+        )
         short = geo.n_loop - 2 < MIN_SPLAT_INTERVALS
         B = links.size
         loss = free_space_loss_db(np.maximum(links.distance_m, 1.0), self.params.f_mhz)
@@ -161,8 +192,10 @@ class SplatModel(PathLossModel):
         self.tile_dir()  # export once, before the workers start
 
         def job(i: int) -> SplatReport:
-            return self.run_one((float(links.tx_lat_deg[i]), float(links.tx_lonw_deg[i]), float(links.tx_agl_m[i])),
-                                (float(links.rx_lat_deg[i]), float(links.rx_lonw_deg[i]), float(links.rx_agl_m[i])))
+            return self.run_one(
+                (float(links.tx_lat_deg[i]), float(links.tx_lonw_deg[i]), float(links.tx_agl_m[i])),
+                (float(links.rx_lat_deg[i]), float(links.rx_lonw_deg[i]), float(links.rx_agl_m[i])),
+            )
 
         with ThreadPoolExecutor(max_workers=self.workers) as pool:
             for i, rep in zip(todo, pool.map(job, todo), strict=True):
