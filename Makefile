@@ -22,7 +22,9 @@ test: $(STAMP)  ## run the test suite
 	$(PY) -m pytest -q
 
 run: $(STAMP)  ## run paper scenario 1 as local processes
-	$(VENV)/bin/uavrelay run $(SCENARIO)
+	@echo "make run: the launcher of the distributed system (agents, world, ground station) is not built yet;" >&2
+	@echo "          today: uavrelay pathloss / uavrelay bench propagation (see README, Status)" >&2
+	@exit 1
 
 bench: $(STAMP)  ## run the benchmarks (JSON on stdout)
 	$(VENV)/bin/uavrelay bench propagation --json

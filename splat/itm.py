@@ -50,6 +50,7 @@ class ItmError(IntEnum):
     SITUATION = 14
     TIME = 15
     LOCATION = 16
+    PROFILE = 17
 
 
 @dataclass(frozen=True)
@@ -226,6 +227,8 @@ def point_to_point(
     l_pct = _vec(location_pct, B, "location_pct")
     s_pct = _vec(situation_pct, B, "situation_pct")
     err, warn = _validate(h_tx, h_rx, clim, n0v, fv, polv, epsv, sigv, mdv, t_pct, l_pct, s_pct)
+    step = np.concatenate([c.step_m for c in chunks.chunks])
+    err = np.where((err == 0) & ~(step > 0.0), int(ItmError.PROFILE), err)
     # Keep invalid links numerically harmless; their results are masked at the end.
     bad = err != 0
     if np.any(bad):

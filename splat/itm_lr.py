@@ -177,7 +177,7 @@ def _h0_curve(j: NDArray[np.int64], r: FloatArray) -> FloatArray:
 
 def h0_db(r: FloatArray, eta_s: FloatArray) -> FloatArray:
     """Troposcatter frequency gain function H_0(r, η_s), dB."""
-    eta = np.minimum(np.maximum(eta_s, 1), 5)
+    eta = np.minimum(np.maximum(np.nan_to_num(eta_s, nan=1.0), 1), 5)
     i = eta.astype(np.int64)
     q = eta - i
     res = _h0_curve(i - 1, r)
@@ -187,7 +187,7 @@ def h0_db(r: FloatArray, eta_s: FloatArray) -> FloatArray:
 
 def _f_function_db(td: FloatArray) -> FloatArray:
     """Attenuation function F(θ d) of troposcatter, dB."""
-    i = np.where(td <= 10e3, 0, np.where(td <= 70e3, 1, 2))
+    i = np.where(td <= 10e3, 0, np.where(td <= 70e3, 1, 2))  # NaN → 2: harmless
     a = np.array([133.4, 104.6, 71.8])[i]
     b = np.array([0.332e-3, 0.212e-3, 0.157e-3])[i]
     c = np.array([-10, -2.5, 5])[i]

@@ -1,0 +1,29 @@
+"""`uavrelay bench NAME [--json]`: run a benchmark and print its report."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from uavrelay.bench import propagation
+from uavrelay.bench.common import format_table, report
+
+BENCHES = {"propagation": propagation.run}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The bench command's flags."""
+    p.add_argument("name", choices=sorted(BENCHES))
+    p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    p.add_argument("--runs", type=int, default=5, help="timed repeats per case")
+    p.add_argument("--quick", action="store_true", help="tiny sizes: checks the plumbing, not the speed")
+
+
+def main(args: argparse.Namespace) -> int:
+    """Run the benchmark; JSON on stdout with --json, else a table."""
+    results = BENCHES[args.name](runs=args.runs, quick=args.quick)
+    rep = report(args.name, results, quick=bool(args.quick))
+    print(json.dumps(rep, indent=1) if args.json else format_table(rep))
+    sys.stdout.flush()
+    return 0

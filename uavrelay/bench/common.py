@@ -1,0 +1,76 @@
+"""Benchmark plumbing: repeated timing, statistics and the JSON report of DESIGN.md §10."""
+
+from __future__ import annotations
+
+import platform
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def cpu_name() -> str:
+    """The processor's model name (Linux /proc/cpuinfo), else platform.processor()."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def time_runs(fn: Callable[[], object], runs: int, warmup: int = 1) -> list[float]:
+    """Wall seconds of `runs` calls of fn after `warmup` untimed calls."""
+    for _ in range(warmup):
+        fn()
+    out = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def summary(
+    case: str,
+    metric: str,
+    unit: str,
+    values: list[float] | np.ndarray,
+    *,
+    percentiles: bool = False,
+    **extra: Any,
+) -> dict[str, Any]:
+    """One result row: median, min, max and run count (p95/p99 with percentiles=True)."""
+    v = np.asarray(values, dtype=np.float64)
+    row: dict[str, Any] = {"case": case, "metric": metric, "unit": unit, "median": float(np.median(v)),
+                           "min": float(v.min()), "max": float(v.max()), "runs": int(v.size)}  # fmt: skip
+    if percentiles:
+        row["p95"] = float(np.percentile(v, 95))
+        row["p99"] = float(np.percentile(v, 99))
+    row.update(extra)
+    return row
+
+
+def report(bench: str, results: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
+    """The whole JSON object one `uavrelay bench NAME --json` prints."""
+    return {
+        "bench": bench,
+        "python": platform.python_version(),
+        "cpu": cpu_name(),
+        **extra,
+        "results": results,
+    }
+
+
+def format_table(rep: dict[str, Any]) -> str:
+    """A human-readable table of a report."""
+    lines = [f"{rep['bench']} — Python {rep['python']} on {rep['cpu']}"]
+    for r in rep["results"]:
+        spread = f"[{r['min']:.4g} … {r['max']:.4g}]"
+        tail = f" p99 {r['p99']:.4g}" if "p99" in r else ""
+        lines.append(f"  {r['case']:<32} {r['metric']:<14} {r['median']:>12.4g} {r['unit']:<4} {spread}{tail}"
+                     f"  (n={r['runs']})")  # fmt: skip
+    return "\n".join(lines)

@@ -1,0 +1,32 @@
+"""The `uavrelay` command line: one entry point, one subcommand per task."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+
+from uavrelay import pathloss_cli
+from uavrelay.bench import cli as bench_cli
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every subcommand."""
+    parser = argparse.ArgumentParser(prog="uavrelay", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    p = sub.add_parser("pathloss", help="path loss of the links in a CSV (itm or the real SPLAT!)")
+    pathloss_cli.add_arguments(p)
+    p.set_defaults(func=pathloss_cli.main)
+    b = sub.add_parser("bench", help="benchmarks, JSON on stdout (DESIGN.md §10)")
+    bench_cli.add_arguments(b)
+    b.set_defaults(func=bench_cli.main)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse the command line and run the subcommand; returns the exit status."""
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
