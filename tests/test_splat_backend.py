@@ -51,3 +51,42 @@ def test_a_broken_splat_is_an_error_with_its_output(terrain: Terrain, frame: Enu
 def test_report_without_a_loss_line_is_an_error() -> None:
     with pytest.raises(PropagationError, match="lacks"):
         parse_report("Ground elevation: 10.00 meters AMSL\n", "test")
+
+
+def test_one_arc_second_terrain_with_splat_hd(frame: EnuFrame) -> None:
+    require_splat()
+    from splat.synthetic import synthetic_terrain
+
+    hd = synthetic_terrain(frame, 1, ppd=3600)
+    tx, rx = uav_links(SiteTerrain(hd, frame), 8, seed=5, distance_m=(300.0, 3000.0))
+    sm = SplatModel(hd, frame)
+    assert sm.binary == "splat-hd"
+    try:
+        ref = sm.evaluate(tx, rx)
+    finally:
+        sm.close()
+    ours = ItmModel(hd, frame).evaluate(tx, rx)
+    assert np.abs(ours.loss_db - ref.loss_db).max() <= TOL_DB
+    assert np.allclose(ours.ground_rx_m, ref.ground_rx_m, atol=0.006, rtol=0)
+
+
+def test_a_hanging_splat_is_stopped_by_the_timeout(tmp_path, terrain: Terrain, frame: EnuFrame) -> None:
+    hang = tmp_path / "hang"
+    hang.write_text("#!/bin/sh\nexec sleep 60\n")
+    hang.chmod(0o755)
+    sm = SplatModel(terrain, frame, binary=str(hang), timeout_s=0.5)
+    with pytest.raises(PropagationError, match="timed out"):
+        sm.loss_db(np.array([[1000.0, 1000.0, 400.0]]), np.array([[3000.0, 2000.0, 400.0]]))
+    sm.close()
+
+
+def test_latitude_guard_avoids_the_hanging_latitudes() -> None:
+    from splat.splat_path import DEG2RAD, canonical_sites
+
+    lat = np.random.default_rng(0).uniform(-80, 80, 20000)
+    guarded, _ = canonical_sites(lat, np.zeros_like(lat) + 10.0)
+    phi = lat * DEG2RAD
+    assert np.any(np.sin(phi) ** 2 + np.cos(phi) ** 2 > 1.0)  # the hazard is real
+    phi = guarded * DEG2RAD
+    assert np.all(np.sin(phi) ** 2 + np.cos(phi) ** 2 <= 1.0)
+    assert np.abs(guarded - lat).max() < 1e-8
