@@ -104,6 +104,19 @@ def _rows(a: ArrayLike, name: str) -> FloatArray:
     return arr
 
 
+def _stacked_links(lat_c: FloatArray, lonw_c: FloatArray, agl_m: FloatArray, distance_m: FloatArray) -> Links:
+    """Links from stacked [tx; rx] canonical sites (2B,) and AGL heights, raising low antennas."""
+    B = lat_c.shape[0] // 2
+    raised = agl_m < MIN_AGL_M
+    agl = np.maximum(agl_m, MIN_AGL_M)
+    return Links(
+        tx_lat_deg=lat_c[:B], tx_lonw_deg=lonw_c[:B], tx_agl_m=agl[:B],
+        rx_lat_deg=lat_c[B:], rx_lonw_deg=lonw_c[B:], rx_agl_m=agl[B:],
+        distance_m=distance_m,
+        warnings=np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64),
+    )  # fmt: skip
+
+
 def links_from_enu(terrain: Terrain, frame: EnuFrame, tx_enu_m: ArrayLike, rx_enu_m: ArrayLike) -> Links:
     """Convert ENU antenna positions (B, 3), z above MSL, to SPLAT! sites over the terrain."""
     tx = _rows(tx_enu_m, "tx_enu_m")
@@ -113,22 +126,8 @@ def links_from_enu(terrain: Terrain, frame: EnuFrame, tx_enu_m: ArrayLike, rx_en
     lat, lon = frame.to_geodetic(np.concatenate([tx[:, 0], rx[:, 0]]), np.concatenate([tx[:, 1], rx[:, 1]]))
     terrain.nearest_index(lat, lon)  # raises TerrainError for a site off the data
     lat_c, lonw_c = canonical_sites(lat, lon)
-    ground = lattice_heights_m(terrain, lat_c, lonw_c)
-    B = tx.shape[0]
-    agl = np.concatenate([tx[:, 2], rx[:, 2]]) - ground
-    raised = agl < MIN_AGL_M
-    agl = np.maximum(agl, MIN_AGL_M)
-    warn = np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64)
-    return Links(
-        tx_lat_deg=lat_c[:B],
-        tx_lonw_deg=lonw_c[:B],
-        tx_agl_m=agl[:B],
-        rx_lat_deg=lat_c[B:],
-        rx_lonw_deg=lonw_c[B:],
-        rx_agl_m=agl[B:],
-        distance_m=np.linalg.norm(rx - tx, axis=1),
-        warnings=warn,
-    )
+    agl = np.concatenate([tx[:, 2], rx[:, 2]]) - lattice_heights_m(terrain, lat_c, lonw_c)
+    return _stacked_links(lat_c, lonw_c, agl, np.linalg.norm(rx - tx, axis=1))
 
 
 def links_from_geodetic(
@@ -141,37 +140,16 @@ def links_from_geodetic(
     rx_agl_m: ArrayLike,
 ) -> Links:
     """Links from geodetic sites (east-positive longitude, antenna height above ground in metres)."""
-    lat = np.concatenate(
-        [np.atleast_1d(np.asarray(tx_lat_deg, float)), np.atleast_1d(np.asarray(rx_lat_deg, float))]
-    )
-    lon = np.concatenate(
-        [np.atleast_1d(np.asarray(tx_lon_deg, float)), np.atleast_1d(np.asarray(rx_lon_deg, float))]
-    )
+    lat = np.concatenate([np.atleast_1d(np.asarray(v, float)) for v in (tx_lat_deg, rx_lat_deg)])
+    lon = np.concatenate([np.atleast_1d(np.asarray(v, float)) for v in (tx_lon_deg, rx_lon_deg)])
     B = lat.shape[0] // 2
     terrain.nearest_index(lat, lon)
     lat_c, lonw_c = canonical_sites(lat, lon)
-    agl_in = np.concatenate(
-        [
-            np.broadcast_to(np.asarray(tx_agl_m, float), (B,)),
-            np.broadcast_to(np.asarray(rx_agl_m, float), (B,)),
-        ]
-    )
-    raised = agl_in < MIN_AGL_M
-    agl = np.maximum(agl_in, MIN_AGL_M)
+    agl = np.concatenate([np.broadcast_to(np.asarray(v, float), (B,)) for v in (tx_agl_m, rx_agl_m)])
     ground = lattice_heights_m(terrain, lat_c, lonw_c)
     geo, _ = path_geometry(lat_c[:B], lonw_c[:B], lat_c[B:], lonw_c[B:], terrain.ppd)
-    horiz = geo.total_mi * METERS_PER_MILE
-    dz = (ground[B:] + agl[B:]) - (ground[:B] + agl[:B])
-    return Links(
-        tx_lat_deg=lat_c[:B],
-        tx_lonw_deg=lonw_c[:B],
-        tx_agl_m=agl[:B],
-        rx_lat_deg=lat_c[B:],
-        rx_lonw_deg=lonw_c[B:],
-        rx_agl_m=agl[B:],
-        distance_m=np.hypot(horiz, dz),
-        warnings=np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64),
-    )
+    amsl = ground + np.maximum(agl, MIN_AGL_M)
+    return _stacked_links(lat_c, lonw_c, agl, np.hypot(geo.total_mi * METERS_PER_MILE, amsl[B:] - amsl[:B]))
 
 
 class PathLossModel(ABC):
