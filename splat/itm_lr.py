@@ -246,6 +246,84 @@ def troposcatter_db(
     return loss, h0_out
 
 
+def _two(*arrays: NDArray) -> list[NDArray]:
+    """Each array stacked on itself along axis 0 (to evaluate two distances in one vectorised call)."""
+    return [np.concatenate([x, x]) for x in arrays]
+
+
+def _los_region(
+    d_m: FloatArray,
+    d_sml: FloatArray,
+    d_ml: FloatArray,
+    m_d: FloatArray,
+    a_d0: FloatArray,
+    h_e_m: FloatArray,
+    z_g: ComplexArray,
+    delta_h_m: FloatArray,
+    f_mhz: FloatArray,
+) -> FloatArray:
+    """A_ref in the line-of-sight region (d < d_sML): two-ray and extended-diffraction fit (ERL 79-ITS 67)."""
+    a_sml = d_sml * m_d + a_d0
+    d0 = 0.04 * f_mhz * h_e_m[:, 0] * h_e_m[:, 1]
+    pos = a_d0 >= 0.0
+    d0 = np.where(pos, np.minimum(d0, 0.5 * d_ml), d0)
+    d1 = np.where(pos, d0 + 0.25 * (d_ml - d0), np.maximum(-a_d0 / m_d, 0.25 * d_ml))
+    B = d_m.shape[0]
+    both = line_of_sight_db(np.concatenate([d1, d0]), *_two(h_e_m, z_g, delta_h_m, m_d, a_d0, d_sml, f_mhz))
+    a1, a0 = both[:B], both[B:]
+    use0 = d0 < d1
+    q = np.log(d_sml / d0)
+    k2 = np.maximum(
+        0.0,
+        ((d_sml - d0) * (a1 - a0) - (d1 - d0) * (a_sml - a0))
+        / ((d_sml - d0) * np.log(d1 / d0) - (d1 - d0) * q),
+    )
+    flag = use0 & ((a_d0 > 0.0) | (k2 > 0.0))
+    k1 = (a_sml - a0 - k2 * q) / (d_sml - d0)
+    neg = k1 < 0.0
+    k2_neg = np.where(a_sml > a0, a_sml - a0, 0.0) / q
+    k1 = np.where(neg, np.where(k2_neg == 0.0, m_d, 0.0), k1)
+    k2 = np.where(neg, k2_neg, k2)
+    k1_nf = np.where(a_sml > a1, a_sml - a1, 0.0) / (d_sml - d1)
+    k1_nf = np.where(k1_nf == 0.0, m_d, k1_nf)
+    k1 = np.where(flag, k1, k1_nf)
+    k2 = np.where(flag, k2, 0.0)
+    a_o = a_sml - k1 * d_sml - k2 * np.log(d_sml)
+    return a_o + k1 * d_m + k2 * np.log(d_m)
+
+
+def _beyond_region(
+    d_m: FloatArray,
+    theta_hzn: FloatArray,
+    d_hzn_m: FloatArray,
+    h_e_m: FloatArray,
+    a_e: FloatArray,
+    n_s: FloatArray,
+    f_mhz: FloatArray,
+    theta_los: FloatArray,
+    d_sml: FloatArray,
+    d_ml: FloatArray,
+    m_d: FloatArray,
+    a_d0: FloatArray,
+    cube: FloatArray,
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """A_ref beyond the horizon: the diffraction line, or the troposcatter line past d_x (and which)."""
+    d5 = d_ml + 200e3
+    d6 = d_ml + 400e3
+    args = (theta_hzn, d_hzn_m, h_e_m, a_e, n_s, f_mhz, theta_los)
+    a6, h0 = troposcatter_db(d6, *args, np.full(d_m.shape[0], -1.0))
+    a5, _ = troposcatter_db(d5, *args, h0)
+    ok = a5 < 1000.0
+    m_s = np.where(ok, (a6 - a5) / 200e3, m_d)
+    d_x = np.maximum(
+        np.maximum(d_sml, d_ml + 1.088 * cube * np.log(f_mhz)), (a5 - a_d0 - m_s * d5) / (m_d - m_s)
+    )
+    d_x = np.where(ok, d_x, 10e6)
+    a_s0 = np.where(ok, (m_d - m_s) * d_x + a_d0, a_d0)
+    tropo = d_m > d_x
+    return np.where(tropo, m_s * d_m + a_s0, m_d * d_m + a_d0), tropo
+
+
 def longley_rice(
     theta_hzn: FloatArray,
     f_mhz: FloatArray,
@@ -258,7 +336,10 @@ def longley_rice(
     h_m: FloatArray,
     d_m: FloatArray,
 ) -> tuple[FloatArray, NDArray[np.int64], NDArray[np.int64], NDArray[np.int64]]:
-    """Reference attenuation A_ref (dB), propagation mode, warning flags and error code (0 = none)."""
+    """Reference attenuation A_ref (dB), propagation mode, warning flags and error code (0 = none).
+
+    Only the region each link is in is evaluated (line of sight, or diffraction/troposcatter).
+    """
     B = d_m.shape[0]
     warn = np.zeros(B, dtype=np.int64)
     err = np.zeros(B, dtype=np.int64)
@@ -282,9 +363,10 @@ def longley_rice(
     cube = ((a_e**2) / f_mhz) ** THIRD
     d3 = np.maximum(d_sml, d_ml + 5.0 * cube)
     d4 = d3 + 10.0 * cube
-    args = (d_hzn_m, h_e_m, z_g, a_e, delta_h_m, h_m, theta_los, d_sml, f_mhz)
-    a3 = diffraction_db(d3, *args)
-    a4 = diffraction_db(d4, *args)
+    a34 = diffraction_db(
+        np.concatenate([d3, d4]), *_two(d_hzn_m, h_e_m, z_g, a_e, delta_h_m, h_m, theta_los, d_sml, f_mhz)
+    )
+    a3, a4 = a34[:B], a34[B:]
     m_d = (a4 - a3) / (d4 - d3)
     a_d0 = a3 - m_d * d3
 
@@ -294,51 +376,37 @@ def longley_rice(
     warn |= np.where(d_m > 1000e3, WARN_PATH_DISTANCE_TOO_BIG_1, 0)
     warn |= np.where(d_m > 2000e3, WARN_PATH_DISTANCE_TOO_BIG_2, 0)
 
-    with np.errstate(divide="ignore", invalid="ignore"):
-        # Line-of-sight region (d < d_sML).
-        a_sml = d_sml * m_d + a_d0
-        d0 = 0.04 * f_mhz * h_e_m[:, 0] * h_e_m[:, 1]
-        pos = a_d0 >= 0.0
-        d0 = np.where(pos, np.minimum(d0, 0.5 * d_ml), d0)
-        d1 = np.where(pos, d0 + 0.25 * (d_ml - d0), np.maximum(-a_d0 / m_d, 0.25 * d_ml))
-        a1 = line_of_sight_db(d1, h_e_m, z_g, delta_h_m, m_d, a_d0, d_sml, f_mhz)
-        use0 = d0 < d1
-        a0 = line_of_sight_db(d0, h_e_m, z_g, delta_h_m, m_d, a_d0, d_sml, f_mhz)
-        q = np.log(d_sml / d0)
-        k2 = np.maximum(
-            0.0,
-            ((d_sml - d0) * (a1 - a0) - (d1 - d0) * (a_sml - a0))
-            / ((d_sml - d0) * np.log(d1 / d0) - (d1 - d0) * q),
-        )
-        flag = use0 & ((a_d0 > 0.0) | (k2 > 0.0))
-        k1 = (a_sml - a0 - k2 * q) / (d_sml - d0)
-        neg = k1 < 0.0
-        k2_neg = np.where(a_sml > a0, a_sml - a0, 0.0) / q
-        k1 = np.where(neg, np.where(k2_neg == 0.0, m_d, 0.0), k1)
-        k2 = np.where(neg, k2_neg, k2)
-        k1_nf = np.where(a_sml > a1, a_sml - a1, 0.0) / (d_sml - d1)
-        k1_nf = np.where(k1_nf == 0.0, m_d, k1_nf)
-        k1 = np.where(flag, k1, k1_nf)
-        k2 = np.where(flag, k2, 0.0)
-        a_o = a_sml - k1 * d_sml - k2 * np.log(d_sml)
-        a_los = a_o + k1 * d_m + k2 * np.log(d_m)
-
-        # Trans-horizon region: diffraction or troposcatter.
-        d5 = d_ml + 200e3
-        d6 = d_ml + 400e3
-        a6, h0 = troposcatter_db(d6, theta_hzn, d_hzn_m, h_e_m, a_e, n_s, f_mhz, theta_los, np.full(B, -1.0))
-        a5, _ = troposcatter_db(d5, theta_hzn, d_hzn_m, h_e_m, a_e, n_s, f_mhz, theta_los, h0)
-        ok = a5 < 1000.0
-        m_s = np.where(ok, (a6 - a5) / 200e3, m_d)
-        d_x = np.maximum(
-            np.maximum(d_sml, d_ml + 1.088 * cube * np.log(f_mhz)), (a5 - a_d0 - m_s * d5) / (m_d - m_s)
-        )
-        d_x = np.where(ok, d_x, 10e6)
-        a_s0 = np.where(ok, (m_d - m_s) * d_x + a_d0, a_d0)
-        tropo = d_m > d_x
-        a_beyond = np.where(tropo, m_s * d_m + a_s0, m_d * d_m + a_d0)
-
     in_los = d_m < d_sml
-    a_ref = np.maximum(np.where(in_los, a_los, a_beyond), 0.0)
-    mode = np.where(in_los, MODE_LINE_OF_SIGHT, np.where(tropo, MODE_TROPOSCATTER, MODE_DIFFRACTION))
-    return a_ref, mode.astype(np.int64), warn, err
+    a_ref = np.empty(B)
+    mode = np.full(B, MODE_LINE_OF_SIGHT, dtype=np.int64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if in_los.all():
+            a_ref[:] = _los_region(d_m, d_sml, d_ml, m_d, a_d0, h_e_m, z_g, delta_h_m, f_mhz)
+        elif (~in_los).all():
+            a_ref[:], tropo = _beyond_region(
+                d_m, theta_hzn, d_hzn_m, h_e_m, a_e, n_s, f_mhz, theta_los, d_sml, d_ml, m_d, a_d0, cube
+            )
+            mode[:] = np.where(tropo, MODE_TROPOSCATTER, MODE_DIFFRACTION)
+        else:
+            i = np.flatnonzero(in_los)
+            a_ref[i] = _los_region(
+                d_m[i], d_sml[i], d_ml[i], m_d[i], a_d0[i], h_e_m[i], z_g[i], delta_h_m[i], f_mhz[i]
+            )
+            o = np.flatnonzero(~in_los)
+            a_ref[o], tropo = _beyond_region(
+                d_m[o],
+                theta_hzn[o],
+                d_hzn_m[o],
+                h_e_m[o],
+                a_e[o],
+                n_s[o],
+                f_mhz[o],
+                theta_los[o],
+                d_sml[o],
+                d_ml[o],
+                m_d[o],
+                a_d0[o],
+                cube[o],
+            )
+            mode[o] = np.where(tropo, MODE_TROPOSCATTER, MODE_DIFFRACTION)
+    return np.maximum(a_ref, 0.0), mode, warn, err

@@ -110,11 +110,15 @@ def _stacked_links(lat_c: FloatArray, lonw_c: FloatArray, agl_m: FloatArray, dis
     raised = agl_m < MIN_AGL_M
     agl = np.maximum(agl_m, MIN_AGL_M)
     return Links(
-        tx_lat_deg=lat_c[:B], tx_lonw_deg=lonw_c[:B], tx_agl_m=agl[:B],
-        rx_lat_deg=lat_c[B:], rx_lonw_deg=lonw_c[B:], rx_agl_m=agl[B:],
+        tx_lat_deg=lat_c[:B],
+        tx_lonw_deg=lonw_c[:B],
+        tx_agl_m=agl[:B],
+        rx_lat_deg=lat_c[B:],
+        rx_lonw_deg=lonw_c[B:],
+        rx_agl_m=agl[B:],
         distance_m=distance_m,
         warnings=np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64),
-    )  # fmt: skip
+    )
 
 
 def links_from_enu(terrain: Terrain, frame: EnuFrame, tx_enu_m: ArrayLike, rx_enu_m: ArrayLike) -> Links:
@@ -147,7 +151,7 @@ def links_from_geodetic(
     lat_c, lonw_c = canonical_sites(lat, lon)
     agl = np.concatenate([np.broadcast_to(np.asarray(v, float), (B,)) for v in (tx_agl_m, rx_agl_m)])
     ground = lattice_heights_m(terrain, lat_c, lonw_c)
-    geo, _ = path_geometry(lat_c[:B], lonw_c[:B], lat_c[B:], lonw_c[B:], terrain.ppd)
+    geo = path_geometry(lat_c[:B], lonw_c[:B], lat_c[B:], lonw_c[B:], terrain.ppd)
     amsl = ground + np.maximum(agl, MIN_AGL_M)
     return _stacked_links(lat_c, lonw_c, agl, np.hypot(geo.total_mi * METERS_PER_MILE, amsl[B:] - amsl[:B]))
 
@@ -198,19 +202,18 @@ class ItmModel(PathLossModel):
         padded profile matrices stay close to the real work; the rest runs on the whole batch.
         """
         t = self.terrain
-        geo, _ = path_geometry(
-            links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg, t.ppd
-        )
+        geo = path_geometry(links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg, t.ppd)
         B = links.size
         order = np.argsort(geo.n_loop, kind="stable")
         n_chunks = int(np.clip(B // CHUNK_LINKS, 1, MAX_CHUNKS))
         sorted_links = links.subset(order)
+        sorted_geo = geo.take(order)
         build = splat_profiles if self.profile == "splat" else full_profiles
         chunks = []
         for idx in np.array_split(np.arange(B), n_chunks):
             sub = sorted_links.subset(idx) if n_chunks > 1 else sorted_links
-            prof = build(t, sub.tx_lat_deg, sub.tx_lonw_deg, sub.rx_lat_deg, sub.rx_lonw_deg)
-            chunks.append(prof[0] if isinstance(prof, tuple) else prof)
+            sub_geo = sorted_geo.take(idx) if n_chunks > 1 else sorted_geo
+            chunks.append(build(t, sub.tx_lat_deg, sub.tx_lonw_deg, sub.rx_lat_deg, sub.rx_lonw_deg, sub_geo))
         p = self.params
         res = point_to_point(
             ProfileChunks(tuple(chunks)),

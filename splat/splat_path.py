@@ -41,6 +41,11 @@ class PathGeometry:
     path_length: FloatArray
     miles_per_sample: FloatArray
     n_loop: IntArray  # number of regular samples c = 0 … n_loop − 1 (distance ≤ total)
+    azimuth_rad: FloatArray
+
+    def take(self, idx: IntArray) -> PathGeometry:
+        """The geometry of a subset of the links."""
+        return PathGeometry(*(getattr(self, f)[idx] for f in self.__dataclass_fields__))
 
 
 def canonical_coord(x: FloatArray) -> FloatArray:
@@ -68,7 +73,7 @@ def canonical_sites(lat_deg: FloatArray, lon_east_deg: FloatArray) -> tuple[Floa
 
 def path_geometry(
     lat1_deg: FloatArray, lonw1_deg: FloatArray, lat2_deg: FloatArray, lonw2_deg: FloatArray, ppd: int
-) -> tuple[PathGeometry, FloatArray]:
+) -> PathGeometry:
     """Distance, sample count and azimuth (rad) of each path, as SPLAT!'s Distance/Azimuth/ReadPath."""
     lat1, lon1 = lat1_deg * DEG2RAD, lonw1_deg * DEG2RAD
     lat2, lon2 = lat2_deg * DEG2RAD, lonw2_deg * DEG2RAD
@@ -94,7 +99,9 @@ def path_geometry(
     k = np.where(mps * k.astype(np.float64) <= total, k + 1, k)
     k = np.where(mps * (k - 1).astype(np.float64) > total, k - 1, k)
     k = np.where(total > 30.0 / ppd, k, 1)
-    return PathGeometry(total_mi=total, path_length=path_length, miles_per_sample=mps, n_loop=k), azimuth
+    return PathGeometry(
+        total_mi=total, path_length=path_length, miles_per_sample=mps, n_loop=k, azimuth_rad=azimuth
+    )
 
 
 def _cos_sin_small(beta: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -169,10 +176,16 @@ def lattice_heights_m(terrain: Terrain, lat_deg: FloatArray, lonw_deg: FloatArra
 
 
 def splat_profiles(
-    terrain: Terrain, lat1: FloatArray, lonw1: FloatArray, lat2: FloatArray, lonw2: FloatArray
-) -> tuple[ProfileBatch, IntArray]:
-    """The profiles SPLAT! 1.4.2 hands ITM for its reported loss, and each link's loop sample count."""
-    geo, azimuth = path_geometry(lat1, lonw1, lat2, lonw2, terrain.ppd)
+    terrain: Terrain,
+    lat1: FloatArray,
+    lonw1: FloatArray,
+    lat2: FloatArray,
+    lonw2: FloatArray,
+    geo: PathGeometry | None = None,
+) -> ProfileBatch:
+    """The profiles SPLAT! 1.4.2 hands ITM for its reported loss (geo: the links' path_geometry, if known)."""
+    geo = geo or path_geometry(lat1, lonw1, lat2, lonw2, terrain.ppd)
+    azimuth = geo.azimuth_rad
     k = geo.n_loop
     n_itm = np.maximum(k - 2, 1)  # points 0 … k − 2: the last loop sample and the receiver are dropped
     width = int(n_itm.max()) + 1
@@ -183,14 +196,20 @@ def splat_profiles(
     heights = lattice_heights_m(terrain, lat, lonw)
     last = (k - 1).astype(np.float64)
     step_m = METERS_PER_MILE * (geo.miles_per_sample * last - geo.miles_per_sample * (last - 1.0))
-    return ProfileBatch(n=n_itm.astype(np.int64), step_m=step_m, heights_m=heights), k
+    return ProfileBatch(n=n_itm.astype(np.int64), step_m=step_m, heights_m=heights)
 
 
 def full_profiles(
-    terrain: Terrain, lat1: FloatArray, lonw1: FloatArray, lat2: FloatArray, lonw2: FloatArray
+    terrain: Terrain,
+    lat1: FloatArray,
+    lonw1: FloatArray,
+    lat2: FloatArray,
+    lonw2: FloatArray,
+    geo: PathGeometry | None = None,
 ) -> ProfileBatch:
     """Profiles to the exact receiver point: ceil(pixel count) equal intervals along the great circle."""
-    geo, azimuth = path_geometry(lat1, lonw1, lat2, lonw2, terrain.ppd)
+    geo = geo or path_geometry(lat1, lonw1, lat2, lonw2, terrain.ppd)
+    azimuth = geo.azimuth_rad
     n = np.maximum(np.ceil(geo.path_length).astype(np.int64), 1)
     width = int(n.max()) + 1
     c = np.minimum(np.arange(width, dtype=np.float64)[None, :], n[:, None].astype(np.float64))

@@ -178,7 +178,7 @@ class SplatModel(PathLossModel):
 
     def evaluate_links(self, links: Links) -> LinkLoss:
         """Run every link that SPLAT! can handle; shorter ones get free space at the true distance."""
-        geo, _ = path_geometry(
+        geo = path_geometry(
             links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg, self.terrain.ppd
         )
         short = geo.n_loop - 2 < MIN_SPLAT_INTERVALS

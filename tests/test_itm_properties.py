@@ -52,9 +52,14 @@ def _flat(height_m: float) -> Terrain:
 
 @settings(max_examples=60, deadline=None)
 @given(
-    st.floats(0.0, 8000.0), st.floats(0.0, 8000.0), st.floats(0.0, 8000.0), st.floats(0.0, 8000.0),
-    antenna, antenna, st.sampled_from(["splat", "full"]),
-)  # fmt: skip
+    st.floats(0.0, 8000.0),
+    st.floats(0.0, 8000.0),
+    st.floats(0.0, 8000.0),
+    st.floats(0.0, 8000.0),
+    antenna,
+    antenna,
+    st.sampled_from(["splat", "full"]),
+)
 def test_backend_symmetric_on_flat_terrain(
     x0: float, y0: float, x1: float, y1: float, h_a: float, h_b: float, profile: str
 ) -> None:

@@ -53,10 +53,28 @@ def test_geodetic_input_matches_enu(tmp_path: Path, frame: EnuFrame, terrain: Te
         ",".join(repr(float(v[i])) for v in (lat_tx, lon_tx, agl_tx, lat_rx, lon_rx, agl_rx))
         for i in range(3)
     ]
-    main(["pathloss", "--terrain", "synthetic", "--links", str(_write(tmp_path / "g.csv", lines)),
-          "--out", str(tmp_path / "g_out.csv")])  # fmt: skip
-    main(["pathloss", "--terrain", "synthetic", "--links", str(_write(tmp_path / "e.csv", ENU_ROWS)),
-          "--out", str(tmp_path / "e_out.csv")])  # fmt: skip
+    main(
+        [
+            "pathloss",
+            "--terrain",
+            "synthetic",
+            "--links",
+            str(_write(tmp_path / "g.csv", lines)),
+            "--out",
+            str(tmp_path / "g_out.csv"),
+        ]
+    )
+    main(
+        [
+            "pathloss",
+            "--terrain",
+            "synthetic",
+            "--links",
+            str(_write(tmp_path / "e.csv", ENU_ROWS)),
+            "--out",
+            str(tmp_path / "e_out.csv"),
+        ]
+    )
     g = [float(r["loss_db"]) for r in _read(tmp_path / "g_out.csv")]
     e = [float(r["loss_db"]) for r in _read(tmp_path / "e_out.csv")]
     assert np.allclose(g, e, atol=1e-3)
@@ -70,8 +88,22 @@ def test_file_terrain_needs_an_origin_for_enu_links(tmp_path: Path, terrain: Ter
     out = tmp_path / "out.csv"
     assert main(["pathloss", "--terrain", str(tiles), "--links", str(links), "--out", str(out)]) == 2
     assert "--origin" in capsys.readouterr().err and not out.exists()
-    assert main(["pathloss", "--terrain", str(tiles), "--links", str(links), "--out", str(out),
-                 "--origin", "63.40,10.40"]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "pathloss",
+                "--terrain",
+                str(tiles),
+                "--links",
+                str(links),
+                "--out",
+                str(out),
+                "--origin",
+                "63.40,10.40",
+            ]
+        )
+        == 0
+    )
     on_tiles = [float(r["loss_db"]) for r in _read(out)]
     main(["pathloss", "--terrain", "synthetic", "--links", str(links), "--out", str(tmp_path / "s.csv")])
     assert on_tiles == [float(r["loss_db"]) for r in _read(tmp_path / "s.csv")]
@@ -93,8 +125,22 @@ def test_unknown_columns_and_terrain_are_clear_errors(tmp_path: Path, capsys) ->
     )
     assert "expected columns" in capsys.readouterr().err
     good = _write(tmp_path / "in.csv", ENU_ROWS)
-    assert main(["pathloss", "--terrain", str(tmp_path / "nope.hgt"), "--links", str(good), "--out",
-                 str(tmp_path / "o"), "--origin", "63.4,10.4"]) == 2  # fmt: skip
+    assert (
+        main(
+            [
+                "pathloss",
+                "--terrain",
+                str(tmp_path / "nope.hgt"),
+                "--links",
+                str(good),
+                "--out",
+                str(tmp_path / "o"),
+                "--origin",
+                "63.4,10.4",
+            ]
+        )
+        == 2
+    )
     assert "nope.hgt" in capsys.readouterr().err
 
 

@@ -17,11 +17,15 @@ TOL_DB = 0.03
 
 def _links(g: dict[str, np.ndarray]) -> Links:
     return Links(
-        tx_lat_deg=g["tx_lat_deg"], tx_lonw_deg=g["tx_lonw_deg"], tx_agl_m=g["tx_agl_m"],
-        rx_lat_deg=g["rx_lat_deg"], rx_lonw_deg=g["rx_lonw_deg"], rx_agl_m=g["rx_agl_m"],
+        tx_lat_deg=g["tx_lat_deg"],
+        tx_lonw_deg=g["tx_lonw_deg"],
+        tx_agl_m=g["tx_agl_m"],
+        rx_lat_deg=g["rx_lat_deg"],
+        rx_lonw_deg=g["rx_lonw_deg"],
+        rx_agl_m=g["rx_agl_m"],
         distance_m=np.hypot(g["rx_x_m"] - g["tx_x_m"], g["rx_y_m"] - g["tx_y_m"]),
         warnings=np.zeros(g["loss_db"].shape[0], dtype=np.int64),
-    )  # fmt: skip
+    )
 
 
 def test_golden_olditm_agrees_to_0_03_db(terrain: Terrain, frame: EnuFrame) -> None:

@@ -114,8 +114,14 @@ def write_results(path: Path, header: list[str], rows: list[dict[str, str]], res
         w = csv.DictWriter(fh, fieldnames=fields)
         w.writeheader()
         for i, row in enumerate(rows):
-            w.writerow({**row, "loss_db": f"{res.loss_db[i]:.4f}", "mode": int(res.mode[i]),
-                        "warnings": f"0x{int(res.warnings[i]):05x}"})  # fmt: skip
+            w.writerow(
+                {
+                    **row,
+                    "loss_db": f"{res.loss_db[i]:.4f}",
+                    "mode": int(res.mode[i]),
+                    "warnings": f"0x{int(res.warnings[i]):05x}",
+                }
+            )
     os.replace(tmp, path)
 
 
@@ -129,9 +135,16 @@ def run(args: argparse.Namespace) -> int:
     if kind == "enu" and frame is None:
         raise InputError(f"{args.links}: ENU columns on a file terrain need --origin LAT,LON")
     terrain = load_terrain(args.terrain, frame)
-    params = RadioParams(eps=args.eps, sigma_s_per_m=args.sigma_s_per_m, n0=args.n0, f_mhz=args.freq_mhz,
-                         climate=args.climate, pol=args.pol, situation_frac=args.situation_frac,
-                         time_frac=args.time_frac)  # fmt: skip
+    params = RadioParams(
+        eps=args.eps,
+        sigma_s_per_m=args.sigma_s_per_m,
+        n0=args.n0,
+        f_mhz=args.freq_mhz,
+        climate=args.climate,
+        pol=args.pol,
+        situation_frac=args.situation_frac,
+        time_frac=args.time_frac,
+    )
     model: PathLossModel
     if args.backend == "itm":
         model = ItmModel(terrain, frame, params, profile=args.profile)

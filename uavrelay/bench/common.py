@@ -45,8 +45,15 @@ def summary(
 ) -> dict[str, Any]:
     """One result row: median, min, max and run count (p95/p99 with percentiles=True)."""
     v = np.asarray(values, dtype=np.float64)
-    row: dict[str, Any] = {"case": case, "metric": metric, "unit": unit, "median": float(np.median(v)),
-                           "min": float(v.min()), "max": float(v.max()), "runs": int(v.size)}  # fmt: skip
+    row: dict[str, Any] = {
+        "case": case,
+        "metric": metric,
+        "unit": unit,
+        "median": float(np.median(v)),
+        "min": float(v.min()),
+        "max": float(v.max()),
+        "runs": int(v.size),
+    }
     if percentiles:
         row["p95"] = float(np.percentile(v, 95))
         row["p99"] = float(np.percentile(v, 99))
@@ -71,6 +78,8 @@ def format_table(rep: dict[str, Any]) -> str:
     for r in rep["results"]:
         spread = f"[{r['min']:.4g} … {r['max']:.4g}]"
         tail = f" p99 {r['p99']:.4g}" if "p99" in r else ""
-        lines.append(f"  {r['case']:<32} {r['metric']:<14} {r['median']:>12.4g} {r['unit']:<4} {spread}{tail}"
-                     f"  (n={r['runs']})")  # fmt: skip
+        lines.append(
+            f"  {r['case']:<32} {r['metric']:<14} {r['median']:>12.4g} {r['unit']:<4} {spread}{tail}"
+            f"  (n={r['runs']})"
+        )
     return "\n".join(lines)

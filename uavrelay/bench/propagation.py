@@ -91,6 +91,13 @@ def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
         print("splat: SPLAT! is not installed; its cases are left out", file=sys.stderr)
     mem_n = 2000 if quick else MEMORY_LINKS
     mem = [_peak_rss_mb(mem_n) for _ in range(1 if quick else 3)]
-    results.append(summary(f"itm/{mem_n} links", "peak_rss_mb", "MB", [p for _, p in mem],
-                           baseline_rss_mb=float(np.median([b for b, _ in mem]))))  # fmt: skip
+    results.append(
+        summary(
+            f"itm/{mem_n} links",
+            "peak_rss_mb",
+            "MB",
+            [p for _, p in mem],
+            baseline_rss_mb=float(np.median([b for b, _ in mem])),
+        )
+    )
     return results

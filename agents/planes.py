@@ -1,0 +1,150 @@
+"""Linear approximations of the terrain (Eqs. 7–8) and of path losses (Eqs. 10–11, 13, 15) over a UAV's reach.
+
+A plane f(p) = g·p + g0 is fitted to samples (p_s, y_s): the *upper* plane lies above every sample
+and is lowest at the samples' centre (the paper's LPs), the *lower* plane lies below every sample
+and is highest there (the conservative choice for a lower bound such as the UAV–UAV minimum loss).
+Coordinates are centred before the LP for conditioning. Each plane carries its fit diagnostics.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from agents.lp_small import solve_lp_ge
+from splat.terrain import SiteTerrain
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Plane:
+    """f(p) = coef[:-1]·p + coef[-1] (ENU m); an upper or lower bound of its samples, gaps ≥ 0."""
+
+    coef: FloatArray
+    upper: bool
+    n_samples: int
+    max_gap: float
+    mean_gap: float
+
+    @property
+    def gradient(self) -> FloatArray:
+        """∂f/∂p, (d,)."""
+        return self.coef[:-1]
+
+    @property
+    def offset(self) -> float:
+        """f(0)."""
+        return float(self.coef[-1])
+
+    def __call__(self, p: FloatArray) -> FloatArray:
+        """Plane value at points p (..., d)."""
+        return np.asarray(p, dtype=np.float64) @ self.coef[:-1] + self.coef[-1]
+
+
+def fit_plane(points: FloatArray, values: FloatArray, *, upper: bool = True) -> Plane:
+    """The plane above (upper) or below (lower) all samples, extreme at their centre; points (n, d)."""
+    pts = np.asarray(points, dtype=np.float64)
+    y = np.asarray(values, dtype=np.float64)
+    if pts.ndim != 2 or y.shape != (pts.shape[0],) or pts.shape[0] < 1:
+        raise ValueError(f"fit_plane: points {pts.shape} and values {y.shape} do not match")
+    if not (np.all(np.isfinite(pts)) and np.all(np.isfinite(y))):
+        raise ValueError("fit_plane: samples must be finite")
+    n, d = pts.shape
+    centre = pts.mean(axis=0)
+    a = np.column_stack([pts - centre, np.ones(n)])
+    c = np.zeros(d + 1)
+    c[-1] = 1.0
+    x0 = np.zeros(d + 1)
+    if upper:
+        x0[-1] = y.max()
+        sol = solve_lp_ge(c, a, y, x0)
+        g = sol.x
+        gap = a @ g - y
+    else:
+        x0[-1] = -y.min()  # x = −g: max g_0 s.t. a g ≤ y  ⇔  min x_0 s.t. a x ≥ −y
+        sol = solve_lp_ge(c, a, -y, x0)
+        g = -sol.x
+        gap = y - a @ g
+    coef = np.append(g[:-1], g[-1] - g[:-1] @ centre)
+    gap = np.maximum(gap, 0.0)
+    return Plane(coef=coef, upper=upper, n_samples=n, max_gap=float(gap.max()), mean_gap=float(gap.mean()))
+
+
+def halton(n: int, dims: int) -> FloatArray:
+    """The first n points of the Halton sequence in [0, 1)^dims (bases 2, 3, 5, 7, 11, 13, 17)."""
+    bases = (2, 3, 5, 7, 11, 13, 17)[:dims]
+    out = np.empty((n, dims))
+    for k, base in enumerate(bases):
+        i = np.arange(1, n + 1)
+        f = np.ones(n)
+        r = np.zeros(n)
+        while np.any(i > 0):
+            f = f / base
+            r = r + f * (i % base)
+            i = i // base
+        out[:, k] = r
+    return out
+
+
+def unit_samples(design: str) -> FloatArray:
+    """Sample layout in the unit cube [0, 1]^3 for a design 'grid:N', 'grid:NX,NY,NZ' or 'halton:N'.
+
+    Grids include the cube's corners; Halton designs add the 8 corners to N interior points.
+    """
+    kind, _, arg = design.partition(":")
+    try:
+        if kind == "grid":
+            counts = [int(v) for v in arg.split(",")] if arg else [3]
+            if len(counts) == 1:
+                counts *= 3
+            if len(counts) != 3 or min(counts) < 2:
+                raise ValueError
+            axes = [np.linspace(0.0, 1.0, c) for c in counts]
+            return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        if kind == "halton":
+            n = int(arg)
+            corners = np.stack(np.meshgrid([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], indexing="ij"), -1).reshape(
+                -1, 3
+            )
+            return np.concatenate([corners, halton(n, 3)])
+    except ValueError:
+        pass
+    raise ValueError(f"sample design {design!r}: expected grid:N, grid:NX,NY,NZ (each ≥ 2) or halton:N")
+
+
+def box_samples(lo: FloatArray, hi: FloatArray, unit: FloatArray) -> FloatArray:
+    """Map unit-cube samples (n, 3) into the box [lo, hi] (ENU metres)."""
+    return lo + unit * (hi - lo)
+
+
+def terrain_samples(site: SiteTerrain, lo_xy: FloatArray, hi_xy: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The DEM lattice points (ENU xy (n, 2), heights (n,)) of every cell that meets the xy box.
+
+    Bilinear terrain inside the box is bounded by these points' heights, so a plane above them is
+    above the terrain everywhere in the box.
+    """
+    frame, t = site.frame, site.terrain
+    cx = np.array([lo_xy[0], hi_xy[0], lo_xy[0], hi_xy[0]])
+    cy = np.array([lo_xy[1], lo_xy[1], hi_xy[1], hi_xy[1]])
+    lat, lon = frame.to_geodetic(cx, cy)
+    r_lo = int(np.floor((lat.min() - t.lat0_deg) * t.ppd))
+    r_hi = int(np.ceil((lat.max() - t.lat0_deg) * t.ppd))
+    c_lo = int(np.floor((lon.min() - t.lon0_deg) * t.ppd))
+    c_hi = int(np.ceil((lon.max() - t.lon0_deg) * t.ppd))
+    n_rows, n_cols = t.shape
+    r = np.arange(max(r_lo, 0), min(r_hi, n_rows - 1) + 1)
+    c = np.arange(max(c_lo, 0), min(c_hi, n_cols - 1) + 1)
+    rr, cc = np.meshgrid(r, c, indexing="ij")
+    lat_pts = t.lat0_deg + rr.ravel() / t.ppd
+    lon_pts = t.lon0_deg + cc.ravel() / t.ppd
+    x, y = frame.to_enu(lat_pts, lon_pts)
+    return np.column_stack([x, y]), np.asarray(t.heights_m[rr.ravel(), cc.ravel()], dtype=np.float64)
+
+
+def terrain_plane(site: SiteTerrain, lo_xy: FloatArray, hi_xy: FloatArray) -> Plane:
+    """Eq. 8: the plane above the terrain of the xy box, lowest at the samples' centre."""
+    xy, h = terrain_samples(site, lo_xy, hi_xy)
+    return fit_plane(xy, h, upper=True)

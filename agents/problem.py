@@ -1,0 +1,110 @@
+"""Plain-data inputs of a UAV's MPC sub-problem P_i (Eqs. 2–6, 9, 12, 14, 22–27): limits, airspace, links."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class UavLimits:
+    """Hard limits of one UAV: max horizontal speed S̄ (3), vertical v̄_z (4), acceleration Δ (5)."""
+
+    s_bar_mps: float
+    vz_bar_mps: float
+    accel_mps2: tuple[float, float, float] = (1.0, 1.0, 1.0)
+
+    @property
+    def v_xy_bar_mps(self) -> float:
+        """Per-axis horizontal bound v̄ = √(S̄²/2) (3)."""
+        return math.sqrt(self.s_bar_mps**2 / 2.0)
+
+    @property
+    def v_max_mps(self) -> float:
+        """Total maximum speed √(S̄² + v̄_z²)."""
+        return math.sqrt(self.s_bar_mps**2 + self.vz_bar_mps**2)
+
+    def v_bounds(self) -> FloatArray:
+        """Per-axis velocity bound (3,) m/s."""
+        return np.array([self.v_xy_bar_mps, self.v_xy_bar_mps, self.vz_bar_mps])
+
+
+@dataclass(frozen=True)
+class Airspace:
+    """Box and anti-grounding limits (6): x, y bounds, ceiling z̄ and safety height Δh above terrain (m)."""
+
+    x_min_m: float = 500.0
+    x_max_m: float = 5800.0
+    y_min_m: float = 1250.0
+    y_max_m: float = 5500.0
+    z_max_m: float = 600.0
+    clearance_m: float = 100.0
+
+
+@dataclass(frozen=True)
+class LinkGoal:
+    """A link UAV i must keep: to the base (9), a UAV (12) or a target (14), with its loss limits in dB.
+
+    ``peer_pos_enu_m`` is the other end, held at its current position over the horizon. ``uav_is_tx``
+    says which end transmits (the propagation profile runs tx → rx).
+    """
+
+    kind: str  # "base" | "uav" | "target"
+    peer: int
+    peer_pos_enu_m: FloatArray
+    max_loss_db: float
+    min_loss_db: float | None = None
+    uav_is_tx: bool = True
+
+    def __post_init__(self) -> None:
+        if self.kind not in ("base", "uav", "target"):
+            raise ValueError(f"link kind must be base, uav or target, not {self.kind!r}")
+        if (self.min_loss_db is not None) != (self.kind == "uav"):
+            raise ValueError("min_loss_db is given for UAV–UAV links only (Eq. 12)")
+
+    @property
+    def name(self) -> str:
+        """Slack name: base, uav<j>, target<l>."""
+        return "base" if self.kind == "base" else f"{self.kind}{self.peer}"
+
+
+@dataclass(frozen=True)
+class SlackWeights:
+    """Λ of (27) (quadratic, per unit²) and an exact-penalty linear term ρ (per unit); see agents/mpc.py."""
+
+    airspace_quad: float = 100.0  # per m²
+    airspace_lin: float = 100.0  # per m
+    loss_quad: float = 10.0  # per dB²
+    loss_lin: float = 10.0  # per dB
+
+
+@dataclass(frozen=True)
+class MpcSettings:
+    """MPC tuning: horizon N, sample period T_S, α override, slack weights, plane samples and options."""
+
+    horizon: int = 10
+    ts_s: float = 1.0
+    alpha: float | None = None  # default 0.1 / v_max² (paper)
+    weights: SlackWeights = field(default_factory=SlackWeights)
+    samples: str = "grid:3"  # Ñ sample design over the reachable box (planes.unit_samples)
+    min_loss_plane: str = (
+        "lower"  # plane for the UAV–UAV lower bound: "lower" (conservative) or "upper" (paper)
+    )
+    lower_slack_max_db: float = 20.0  # bound on the UAV–UAV lower-bound slack (paper: 20 dB)
+
+    def alpha_for(self, limits: UavLimits) -> float:
+        """α_i = 0.1 / v_max,i² unless overridden."""
+        return self.alpha if self.alpha is not None else 0.1 / limits.v_max_mps**2
+
+
+@dataclass(frozen=True)
+class UavState:
+    """Own position (ENU m, z above MSL) and the previously applied velocity (m/s)."""
+
+    pos_enu_m: FloatArray
+    vel_prev_mps: FloatArray
