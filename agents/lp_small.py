@@ -33,12 +33,18 @@ class LpSolution:
     iterations: int
 
 
-def _null_direction(aw: FloatArray, c: FloatArray) -> FloatArray:
-    """−c projected onto the null space of the (independent) rows of aw."""
-    if aw.shape[0] == 0:
-        return -c
-    lam = np.linalg.solve(aw @ aw.T, aw @ c)
-    return aw.T @ lam - c
+def _orthonormal(rows: FloatArray) -> FloatArray:
+    """Orthonormal rows spanning the given (independent) rows, by Gram–Schmidt; (0, d) for none."""
+    out = np.zeros((0, rows.shape[1]))
+    for r in rows:
+        out = _extend(out, r)
+    return out
+
+
+def _extend(basis: FloatArray, row: FloatArray) -> FloatArray:
+    """The orthonormal basis with one more row orthogonalised against it."""
+    r = row - basis.T @ (basis @ row) if basis.shape[0] else row
+    return np.concatenate([basis, (r / np.sqrt(r @ r))[None, :]])
 
 
 def _highs(c: FloatArray, a: FloatArray, b: FloatArray) -> LpSolution:
@@ -52,7 +58,7 @@ def _highs(c: FloatArray, a: FloatArray, b: FloatArray) -> LpSolution:
 
 
 def solve_lp_ge(
-    c: FloatArray, a: FloatArray, b: FloatArray, x0: FloatArray, max_iter: int = 60
+    c: FloatArray, a: FloatArray, b: FloatArray, x0: FloatArray, max_iter: int = 100
 ) -> LpSolution:
     """Minimise cᵀx subject to a x ≥ b from a feasible x0 (a: (n, d), b: (n,), c and x0: (d,))."""
     c, a, b = (np.asarray(v, dtype=np.float64) for v in (c, a, b))
@@ -67,39 +73,48 @@ def solve_lp_ge(
 
 def _active_set(c: FloatArray, a: FloatArray, b: FloatArray, x0: FloatArray, max_iter: int) -> LpSolution:
     """The active-set iterations of solve_lp_ge."""
-    c = np.asarray(c, dtype=np.float64)
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
     x = np.array(x0, dtype=np.float64)
     d = c.shape[0]
-    scale = 1.0 + np.abs(b).max(initial=0.0)
+    scale = 1.0 + float(np.abs(b).max(initial=0.0))
     slack = a @ x - b
     if slack.min(initial=0.0) < -1e-7 * scale:
         raise LpError("the starting point is not feasible")
-    active = [int(np.argmin(slack))] if slack.min(initial=1.0) <= _TOL * scale else []
+    c_tol = 1e-10 * (1.0 + float(np.abs(c).max()))
+    p_tol = 1e-12 * (1.0 + float(np.linalg.norm(c)))
+    row_norm = np.sqrt(np.einsum("ij,ij->i", a, a))
+    j0 = int(np.argmin(slack))
+    active = [j0] if slack[j0] <= _TOL * scale else []
+    basis = _orthonormal(a[active])  # orthonormal rows spanning the active constraints
     for it in range(max_iter):
-        aw = a[active]
-        p = _null_direction(aw, c)
-        if np.linalg.norm(p) <= 1e-12 * (1.0 + np.linalg.norm(c)):
-            lam = np.linalg.solve(aw @ aw.T, aw @ c)
-            if lam.size == 0 or lam.min() >= -1e-10 * (1.0 + np.abs(c).max()):
+        p = basis.T @ (basis @ c) - c if active else -c
+        norm_p = float(np.sqrt(p @ p))
+        if norm_p <= p_tol or len(active) == d:  # a vertex, or c in the span of the active rows
+            aw = a[active]
+            lam: NDArray[np.floating]
+            if not active:
+                lam = np.empty(0)
+            elif len(active) == d:
+                lam = np.linalg.solve(aw.T, c)
+            else:
+                lam = np.linalg.lstsq(aw.T, c, rcond=None)[0]
+            if lam.size == 0 or lam.min() >= -c_tol:
                 return LpSolution(x=x, active=tuple(active), iterations=it)
-            negative = np.flatnonzero(lam < -1e-10 * (1.0 + np.abs(c).max()))
+            negative = np.flatnonzero(lam < -c_tol)
             del active[int(negative[np.argmin([active[k] for k in negative])])]
+            basis = _orthonormal(a[active])
             continue
         ap = a @ p
-        blocking = ap < -1e-12 * np.linalg.norm(p) * (1.0 + np.abs(a).max())
-        if active:
-            blocking[active] = False
-        if not np.any(blocking):
+        blocking = ap < -1e-9 * norm_p * row_norm  # relative: collinear samples must not enter
+        blocking[active] = False
+        cand = np.flatnonzero(blocking)
+        if cand.size == 0:
             raise LpError("the LP is unbounded (the samples do not surround the centre)")
-        slack = a @ x - b
-        ratios = np.full(a.shape[0], np.inf)
-        ratios[blocking] = np.maximum(slack[blocking], 0.0) / -ap[blocking]
-        step = ratios.min()
-        j = int(np.flatnonzero(ratios <= step + 1e-15 * (1 + step))[0])
-        x = x + step * p
+        ratios = np.maximum(slack[cand], 0.0) / -ap[cand]
+        k = int(np.argmin(ratios))  # first minimum: the lowest index among ties (Bland)
+        step = float(ratios[k])
+        x += step * p
+        slack += step * ap
+        j = int(cand[k])
         active.append(j)
-        if len(active) > d:
-            active = active[-d:]
+        basis = _extend(basis, a[j])
     return _highs(c, a, b)

@@ -112,6 +112,7 @@ class MpcPlanner:
         self.clock = clock  # for diagnostics only; None → no timings
         self.unit = unit_samples(settings.samples)
         self._qp: SubproblemQP | None = None
+        self._warm: dict[str, FloatArray] = {}
         self.builds = 0
 
     def _tick(self) -> float:
@@ -137,17 +138,27 @@ class MpcPlanner:
         pts = box_samples(lo, hi, self.unit)
         ground = self.site.height_nearest_enu(pts[:, 0], pts[:, 1])
         pts[:, 2] = np.maximum(pts[:, 2], ground + 1.0)  # no samples underground
+        pts = np.unique(pts, axis=0)  # lifting to the ground can make samples coincide
         t1 = self._tick()
         losses = self._losses(pts, goals)
         t2 = self._tick()
-        terrain = terrain_plane(self.site, lo[:2], hi[:2])
+        # The terrain cannot bind if it stays below the lowest reachable z minus Δh: skip its LP then.
+        skip = lo[2] - self.airspace.clearance_m - 1.0
+        terrain = terrain_plane(self.site, lo[:2], hi[:2], warm=self._warm.get("terrain"), skip_below_m=skip)
         planes: list[tuple[Plane, Plane | None]] = []
+        warm: dict[str, FloatArray] = {"terrain": terrain.gradient}
         for g, loss in zip(goals, losses, strict=True):
-            up = fit_plane(pts, loss, upper=True)
+            up = fit_plane(pts, loss, upper=True, warm=self._warm.get(g.name))
+            warm[g.name] = up.gradient
             low = None
             if g.kind == "uav":
-                low = fit_plane(pts, loss, upper=False) if s.min_loss_plane == "lower" else up
+                if s.min_loss_plane == "lower":
+                    low = fit_plane(pts, loss, upper=False, warm=self._warm.get(g.name + "_lo"))
+                    warm[g.name + "_lo"] = low.gradient
+                else:
+                    low = up
             planes.append((up, low))
+        self._warm = warm  # the next tick's LPs start from these gradients
         t3 = self._tick()
         return (
             terrain,

@@ -44,7 +44,9 @@ class Plane:
         return np.asarray(p, dtype=np.float64) @ self.coef[:-1] + self.coef[-1]
 
 
-def fit_plane(points: FloatArray, values: FloatArray, *, upper: bool = True) -> Plane:
+def fit_plane(
+    points: FloatArray, values: FloatArray, *, upper: bool = True, warm: FloatArray | None = None
+) -> Plane:
     """The plane above (upper) or below (lower) all samples, extreme at their centre; points (n, d)."""
     pts = np.asarray(points, dtype=np.float64)
     y = np.asarray(values, dtype=np.float64)
@@ -57,14 +59,16 @@ def fit_plane(points: FloatArray, values: FloatArray, *, upper: bool = True) -> 
     a = np.column_stack([pts - centre, np.ones(n)])
     c = np.zeros(d + 1)
     c[-1] = 1.0
-    x0 = np.zeros(d + 1)
+    # start from a level plane, or from the gradient of a previous fit (warm start), lifted to feasibility
+    grad0 = np.zeros(d) if warm is None else np.asarray(warm, dtype=np.float64)
+    x0 = np.append(grad0 if upper else -grad0, 0.0)
     if upper:
-        x0[-1] = y.max()
+        x0[-1] = float(np.max(y - a[:, :d] @ grad0))
         sol = solve_lp_ge(c, a, y, x0)
         g = sol.x
         gap = a @ g - y
     else:
-        x0[-1] = -y.min()  # x = −g: max g_0 s.t. a g ≤ y  ⇔  min x_0 s.t. a x ≥ −y
+        x0[-1] = float(np.max(a[:, :d] @ grad0 - y))  # x = −g: max g_0 s.t. a g ≤ y ⇔ min x_0 s.t. a x ≥ −y
         sol = solve_lp_ge(c, a, -y, x0)
         g = -sol.x
         gap = y - a @ g
@@ -144,7 +148,23 @@ def terrain_samples(site: SiteTerrain, lo_xy: FloatArray, hi_xy: FloatArray) -> 
     return np.column_stack([x, y]), np.asarray(t.heights_m[rr.ravel(), cc.ravel()], dtype=np.float64)
 
 
-def terrain_plane(site: SiteTerrain, lo_xy: FloatArray, hi_xy: FloatArray) -> Plane:
-    """Eq. 8: the plane above the terrain of the xy box, lowest at the samples' centre."""
+def terrain_plane(
+    site: SiteTerrain,
+    lo_xy: FloatArray,
+    hi_xy: FloatArray,
+    warm: FloatArray | None = None,
+    skip_below_m: float | None = None,
+) -> Plane:
+    """Eq. 8: the plane above the terrain of the xy box, lowest at the samples' centre.
+
+    With ``skip_below_m``: if every sample is below it (the terrain cannot bind over the horizon),
+    the level plane at the highest sample is returned without an LP; it is an upper bound too.
+    """
     xy, h = terrain_samples(site, lo_xy, hi_xy)
-    return fit_plane(xy, h, upper=True)
+    if skip_below_m is not None and h.max() < skip_below_m:
+        coef = np.array([0.0, 0.0, float(h.max())])
+        gap = h.max() - h
+        return Plane(
+            coef=coef, upper=True, n_samples=h.size, max_gap=float(gap.max()), mean_gap=float(gap.mean())
+        )
+    return fit_plane(xy, h, upper=True, warm=warm)

@@ -37,7 +37,10 @@ class QpLayout:
 
     @staticmethod
     def of(links: list[LinkGoal], horizon: int) -> QpLayout:
-        """Layout for a list of link goals."""
+        """Layout for a list of link goals; a link named twice is a ValueError."""
+        names = [g.name for g in links]
+        if len(set(names)) != len(names):
+            raise ValueError(f"a link is given twice: {names}")
         return QpLayout(horizon=horizon, links=tuple((g.kind, g.name) for g in links))
 
     @property

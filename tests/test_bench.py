@@ -22,3 +22,14 @@ def test_propagation_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> No
         assert r["min"] <= r["median"] <= r["max"] and r["runs"] >= 1
     assert cases["itm/batch=10 vs splat"]["metric"] == "speedup"
     assert cases["itm/2000 links"]["median"] > 0
+
+
+def test_mpc_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "mpc", "--json", "--quick"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    cases = {r["case"]: r for r in rep["results"]}
+    assert {"step", "step/sampling", "step/pathloss", "step/lp", "step/qp", "P0", "P0 vs sum Pi"} <= set(
+        cases
+    )
+    assert "p99" in cases["step"] and cases["step"]["kept_links"] == 3
+    assert cases["P0 vs sum Pi"]["metric"] == "cost_gap_pct"

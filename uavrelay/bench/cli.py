@@ -6,10 +6,10 @@ import argparse
 import json
 import sys
 
-from uavrelay.bench import propagation
+from uavrelay.bench import mpc, propagation
 from uavrelay.bench.common import format_table, report
 
-BENCHES = {"propagation": propagation.run}
+BENCHES = {"propagation": propagation.run, "mpc": mpc.run}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -1,0 +1,71 @@
+"""Closed loop without processes: paper scenario 1's four UAVs, a fixed relay topology, 300 s, itm backend."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from agents.centralized import PairLink, solve_centralized
+from agents.closed_loop import LinkLimits, LoopLog, goals_for, run_closed_loop
+from agents.mpc import MpcPlanner, hard_violation
+from agents.problem import Airspace, MpcSettings, UavState
+from splat.geo import EnuFrame
+from splat.pathloss import ItmModel
+from splat.terrain import SiteTerrain, Terrain
+from uavrelay.bench.mpc import BASE, LIMITS, PLAN, START, targets
+
+STEPS = 300
+
+
+@pytest.fixture(scope="module")
+def loop(terrain: Terrain, frame: EnuFrame) -> LoopLog:
+    site = SiteTerrain(terrain, frame)
+    start = {u: np.array(p) for u, p in START.items()}
+    return run_closed_loop(
+        site, ItmModel(terrain, frame), LIMITS, start, PLAN, LinkLimits(), BASE, targets, STEPS
+    )
+
+
+def test_hard_limits_are_never_violated(loop: LoopLog) -> None:
+    for u, lim in LIMITS.items():
+        vel = np.array([v[u] for v in loop.velocities])
+        assert hard_violation(vel, np.zeros(3), lim, 1.0) <= 1e-6
+    assert all(r.solved for res in loop.results for r in res.values()), "a step fell back"
+
+
+def test_slacks_reach_zero_and_true_losses_end_inside_their_limits(loop: LoopLog) -> None:
+    final = loop.results[-1]
+    for u, r in final.items():
+        assert max(r.slacks.values()) <= 1e-3, (u, r.slacks)
+    lim = LinkLimits()
+    for (u, name), loss in loop.true_loss[-1].items():
+        if name == "base":
+            assert loss <= lim.base_max_db, (u, name, loss)
+        elif name.startswith("uav"):
+            assert lim.uav_min_db <= loss <= lim.uav_max_db, (u, name, loss)
+        else:
+            assert loss <= lim.target_max_db[int(name[len("target") :])], (u, name, loss)
+    # and the UAVs did have to fly there: at the start the targets were out of reach
+    first = loop.true_loss[0]
+    assert first[(3, "target0")] > 150 and first[(4, "target1")] > 150
+
+
+def test_centralized_p0_on_states_of_the_loop(loop: LoopLog, terrain: Terrain, frame: EnuFrame) -> None:
+    site = SiteTerrain(terrain, frame)
+    model = ItmModel(terrain, frame)
+    planners = {u: MpcPlanner(LIMITS[u], Airspace(), MpcSettings(), site, model) for u in LIMITS}
+    pairs = [PairLink(i, j, 85.0, 105.0) for i, j in PLAN.uav_edges]
+    for k in (1, 100, 299):
+        pos, vel = loop.positions[k - 1], loop.velocities[k - 1]
+        states = {u: UavState(pos[u], vel[u]) for u in LIMITS}
+        goals = {u: goals_for(u, PLAN, LinkLimits(), BASE, pos, targets(float(k))) for u in LIMITS}
+        res = solve_centralized(planners, states, goals, pairs)
+        assert res.solved, res.status
+        for u in LIMITS:
+            assert hard_violation(res.velocities_mps[u], vel[u], LIMITS[u], 1.0) <= 1e-6
+        assert all(a >= -1e-6 and b >= -1e-6 for a, b in res.pair_slacks.values())
+        # without UAV–UAV links P_0 separates into the P_i: the costs add up exactly
+        own = {u: [g for g in goals[u] if g.kind != "uav"] for u in LIMITS}
+        alone = solve_centralized(planners, states, own, [])
+        total = sum(planners[u].step(states[u], own[u]).cost for u in LIMITS)
+        assert alone.cost == pytest.approx(total, rel=1e-5, abs=1e-6)
