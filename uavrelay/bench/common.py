@@ -43,7 +43,7 @@ def summary(
     percentiles: bool = False,
     **extra: Any,
 ) -> dict[str, Any]:
-    """One result row: median, min, max and run count (p95/p99 with percentiles=True)."""
+    """One result row: median, min, max, mean and run count (p95/p99 with percentiles=True)."""
     v = np.asarray(values, dtype=np.float64)
     row: dict[str, Any] = {
         "case": case,
@@ -52,6 +52,7 @@ def summary(
         "median": float(np.median(v)),
         "min": float(v.min()),
         "max": float(v.max()),
+        "mean": float(v.mean()),
         "runs": int(v.size),
     }
     if percentiles:

@@ -12,7 +12,8 @@ import numpy as np
 
 from agents.centralized import PairLink, solve_centralized
 from agents.closed_loop import LinkLimits, RelayPlan, goals_for, run_closed_loop
-from agents.mpc import MpcPlanner
+from agents.mpc import MpcPlanner, reach_box
+from agents.planes import unit_samples
 from agents.problem import Airspace, MpcSettings, UavLimits, UavState
 from splat.geo import EnuFrame
 from splat.pathloss import ItmModel
@@ -95,5 +96,54 @@ def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
     out.append(summary("P0", "ms", "ms", p0_ms, percentiles=True, uavs=len(LIMITS), qp_only=False))
     out.append(summary("sum Pi", "ms", "ms", dist_ms, percentiles=True, uavs=len(LIMITS)))
     out.append(summary("P0 vs sum Pi", "cost_gap_pct", "%", gaps, states=len(gaps)))
+    out.extend(sample_designs(log, site, model, quick))
     del runs
+    return out
+
+
+DESIGNS = ("grid:2", "halton:12", "grid:3", "halton:40", "grid:4")
+
+
+def sample_designs(log: Any, site: SiteTerrain, model: ItmModel, quick: bool) -> list[dict[str, Any]]:
+    """Plane error against the true loss, and cost, of each sample design on states of the closed loop.
+
+    For each state: the upper plane's excess over the true loss at the point the UAV reached next
+    (dB; ≥ 0 is conservative), the share of random reachable points where the true loss exceeds the
+    upper plane by more than 0.1 dB (the plane is not an upper bound there), and the linearisation time.
+    """
+    rng = np.random.default_rng(5)
+    ticks = range(2, len(log.positions) - 1, 40 if quick else 6)
+    out = []
+    for design in DESIGNS[:2] if quick else DESIGNS:
+        planner = {
+            u: MpcPlanner(LIMITS[u], Airspace(), MpcSettings(samples=design), site, model) for u in LIMITS
+        }
+        excess, unsafe, secs = [], [], []
+        for tick in ticks:
+            pos, vel = log.positions[tick - 1], log.velocities[tick - 1]
+            for u in THREE_LINK_UAVS:
+                goals = goals_for(u, PLAN, LinkLimits(), BASE, pos, targets(float(tick)))
+                t0 = time.perf_counter()
+                _, planes, _ = planner[u].linearise(UavState(pos[u], vel[u]), goals)
+                secs.append((time.perf_counter() - t0) * 1e3)
+                lo, hi = reach_box(pos[u], vel[u], LIMITS[u], 10, 1.0)
+                probe = np.vstack([log.positions[tick][u], rng.uniform(lo, hi, (30, 3))])
+                for g, (up, _) in zip(goals, planes, strict=True):
+                    peer = np.broadcast_to(g.peer_pos_enu_m, probe.shape)
+                    true = model.loss_db(probe, peer) if g.uav_is_tx else model.loss_db(peer, probe)
+                    gap = up(probe) - true
+                    excess.append(float(gap[0]))
+                    unsafe.append(100.0 * float(np.mean(gap[1:] < -0.1)))
+        out.append(
+            summary(
+                f"planes/{design}",
+                "excess_at_reached_db",
+                "dB",
+                excess,
+                percentiles=True,
+                samples=int(unit_samples(design).shape[0]),
+            )
+        )
+        out.append(summary(f"planes/{design}", "unsafe_pct", "%", unsafe))
+        out.append(summary(f"planes/{design}", "linearise_ms", "ms", secs, percentiles=True))
     return out
