@@ -1,0 +1,142 @@
+"""`python -m agents --scenario F --uav N`: one UAV — liveliness token, MPC step per tick, state report.
+
+The token is declared once and kept by Zenoh's own threads, independent of the solver loop: a killed
+agent disappears at once, a frozen one when its transport lease runs out.
+"""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import time
+
+import numpy as np
+
+from agents.mpc import MpcPlanner, MpcResult
+from agents.problem import LinkGoal, UavState
+from uavrelay import keys
+from uavrelay.bus import Bus, add_bus_flags, bus_config
+from uavrelay.messages import Tick, TopologyMsg, UavReport
+from uavrelay.runtime import add_scenario_flag, build_world, load_or_exit, setup_logging
+from uavrelay.scenario import Scenario
+
+IDLE_TIMEOUT_S = 600.0
+
+
+def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick: Tick) -> list[LinkGoal]:
+    """The links this UAV keeps under the topology (φ, Ψ, ξ), peers at their positions in the tick."""
+    if topo is None or uav not in topo.uavs:
+        return []
+    goals: list[LinkGoal] = []
+    if uav in topo.base_uavs:
+        goals.append(
+            LinkGoal("base", 0, np.asarray(scn.base.pos_enu_m, float), scn.base.max_loss_db, uav_is_tx=False)
+        )
+    seen: set[int] = set()
+    for i, j, _l in topo.edges:
+        if uav not in (i, j):
+            continue
+        peer = j if uav == i else i
+        st = tick.state_of(peer)
+        if st is None or peer in seen:
+            continue
+        seen.add(peer)
+        goals.append(
+            LinkGoal(
+                "uav",
+                peer,
+                np.asarray(st.pos_enu_m),
+                scn.links.uav_max_loss_db,
+                scn.links.uav_min_loss_db,
+                uav_is_tx=uav == i,
+            )
+        )
+    l = topo.target_of.get(str(uav))
+    if l is not None and 0 <= l < len(tick.targets_enu_m):
+        goals.append(LinkGoal("target", l, np.asarray(tick.targets_enu_m[l]), scn.targets[l].max_loss_db))
+    return goals
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run one UAV agent until the world's final tick."""
+    p = argparse.ArgumentParser(prog="python -m agents", description=__doc__)
+    add_scenario_flag(p)
+    add_bus_flags(p)
+    p.add_argument("--uav", type=int, required=True, help="UAV id (a row of the scenario)")
+    args = p.parse_args(argv)
+    log = setup_logging(f"uav{args.uav}")
+    scn = load_or_exit(args.scenario, "agents")
+    rows = {u.id: u for u in scn.uavs}
+    if args.uav not in rows:
+        p.error(f"UAV {args.uav} is not in {args.scenario} (ids: {sorted(rows)})")
+    world = build_world(scn)
+    planner = MpcPlanner(
+        rows[args.uav].to_limits(),
+        scn.to_airspace(),
+        scn.to_mpc_settings(),
+        world.site,
+        world.model,
+        clock=time.perf_counter,
+    )
+    cfg = bus_config(args)
+    bus = Bus(cfg)
+    ticks: queue.Queue[Tick] = queue.Queue()
+    latest: dict[str, TopologyMsg] = {}
+
+    def on_topology(msg: TopologyMsg, _key: str) -> None:
+        if "t" not in latest or msg.version > latest["t"].version:
+            latest["t"] = msg
+
+    bus.subscribe(keys.topology(cfg.run), TopologyMsg, on_topology)
+    bus.serve(keys.topology_store(cfg.run, args.uav), lambda: latest["t"].encode() if "t" in latest else None)
+    bus.subscribe(keys.tick(cfg.run), Tick, lambda t, _k: ticks.put(t))
+    bus.token(keys.alive(cfg.run, args.uav))
+    log.info("up")
+    prev: MpcResult | None = None
+    while True:
+        try:
+            tick = ticks.get(timeout=IDLE_TIMEOUT_S)
+        except queue.Empty:
+            log.error("no tick for %.0f s: giving up", IDLE_TIMEOUT_S)
+            bus.close()
+            return 1
+        if tick.final:
+            break
+        if args.uav not in tick.live:
+            continue
+        own = tick.state_of(args.uav)
+        assert own is not None
+        topo = latest.get("t")
+        goals = goals_from_topology(scn, args.uav, topo, tick)
+        res = planner.step(UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev)
+        prev = res
+        v = res.v_apply_mps
+        pos = np.asarray(own.pos_enu_m) + scn.clock.tick_s * v
+        bus.publish(
+            keys.state(cfg.run, args.uav),
+            UavReport(
+                uav=args.uav,
+                k=tick.k,
+                t_s=tick.t_s + scn.clock.tick_s,
+                pos_enu_m=pos.tolist(),
+                vel_mps=v.tolist(),
+                plan_enu_m=res.positions_enu_m.tolist(),
+                status=res.status,
+                cost=float(res.cost) if np.isfinite(res.cost) else -1.0,
+                slacks=res.slacks,
+                solve_ms=res.solve_ms,
+                step_ms=res.timings_ms.get("total", 0.0),
+                topology_version=topo.version if topo else 0,
+                message=res.message,
+                drops=bus.drops.total,
+            ),
+        )
+        if res.status != "solved":
+            log.warning("t=%.0f %s: %s", tick.t_s, res.status, res.message)
+    log.info("final tick: bye")
+    bus.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,65 @@
+"""What every process builds from a scenario: the terrain, the ENU frame and the propagation model."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from splat.dem_io import load_terrain
+from splat.geo import EnuFrame
+from splat.pathloss import ItmModel
+from splat.synthetic import synthetic_terrain
+from splat.terrain import SiteTerrain
+from uavrelay.scenario import Scenario, load_scenario
+
+
+@dataclass(frozen=True)
+class World:
+    """Terrain seen through the scenario's frame, and the in-process Longley-Rice model over it."""
+
+    site: SiteTerrain
+    model: ItmModel
+
+
+def build_world(scn: Scenario) -> World:
+    """Terrain, frame and itm model of a scenario."""
+    frame = EnuFrame(scn.origin.lat_deg, scn.origin.lon_deg)
+    spec = scn.terrain.spec
+    if spec == "synthetic" or spec.startswith("synthetic:"):
+        terrain = synthetic_terrain(frame, int(spec.partition(":")[2] or 1), ppd=scn.terrain.ppd)
+    else:
+        terrain = load_terrain(spec, frame)
+    model = ItmModel(terrain, frame, scn.radio_params(), profile=scn.propagation.profile)
+    return World(site=SiteTerrain(terrain, frame), model=model)
+
+
+def add_scenario_flag(p: argparse.ArgumentParser) -> None:
+    """--scenario FILE (required)."""
+    p.add_argument("--scenario", required=True, type=Path, help="scenario TOML file")
+
+
+def load_or_exit(path: Path, prog: str) -> Scenario:
+    """Load a scenario; a bad one prints its one-line error and exits 2."""
+    try:
+        return load_scenario(path)
+    except ValueError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def setup_logging(name: str, verbose: bool = False) -> logging.Logger:
+    """Process logging to stderr, one line per record."""
+    logging.basicConfig(
+        level=logging.DEBUG if verbose else logging.INFO,
+        format=f"%(asctime)s {name} %(levelname)s %(message)s",
+    )
+    return logging.getLogger(name)
+
+
+def node(name: Any) -> str:
+    """Node name of a UAV id or a node string."""
+    return f"uav{name}" if isinstance(name, int) else str(name)

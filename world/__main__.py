@@ -1,0 +1,199 @@
+"""`python -m world --scenario F`: the world process — clock, targets, fading, truth, metrics, summary.json.
+
+Lockstep: tick k+1 is published when every live agent has reported for tick k and the ground station
+has acknowledged it, or when the deadline passes (reported as missed). Realtime: ticks follow the
+wall clock (optionally sped up); late agents are reported, not waited for. The same code runs both.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from uavrelay import keys
+from uavrelay.bus import Bus, add_bus_flags, bus_config
+from uavrelay.messages import Event, GsAck, TopologyMsg, UavReport
+from uavrelay.runtime import add_scenario_flag, build_world, load_or_exit, setup_logging
+from world.sim import WorldSim
+
+START_WAIT_S = 120.0  # agents import numpy, zenoh and build the terrain before their token appears
+
+
+class WorldShell:
+    """Bus, clock and waiting around the WorldSim core."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.log = setup_logging("world")
+        self.scn = load_or_exit(args.scenario, "world")
+        self.mode = args.mode or self.scn.clock.mode
+        self.speed = args.speed if args.speed is not None else self.scn.clock.speed
+        self.duration = args.duration if args.duration is not None else self.scn.duration_s
+        self.out = args.out
+        self.sim = WorldSim(self.scn, build_world(self.scn))
+        self.cfg = bus_config(args)
+        self.bus = Bus(self.cfg)
+        self.cv = threading.Condition()
+        self.reports: dict[int, dict[int, UavReport]] = {}
+        self.acks: set[int] = set()
+        self.alive: set[int] = set()
+        self.gs_alive = False
+        self.gs_drops = 0
+        run = self.cfg.run
+        self.bus.subscribe(keys.states(run), UavReport, self._on_report)
+        self.bus.subscribe(keys.gs_ack(run), GsAck, self._on_ack)
+        self.bus.subscribe(keys.topology(run), TopologyMsg, self._on_topology)
+        self.bus.subscribe(keys.event(run), Event, self._on_event)
+        self.bus.watch_alive(keys.alive_all(run), self._on_alive)
+        self.bus.watch_alive(keys.gs_alive(run), self._on_gs_alive)
+        self.events: list[dict[str, Any]] = []
+
+    # --- bus callbacks (Zenoh threads) ---
+    def _on_report(self, rep: UavReport, _key: str) -> None:
+        with self.cv:
+            self.reports.setdefault(rep.k, {})[rep.uav] = rep
+            self.cv.notify_all()
+
+    def _on_ack(self, ack: GsAck, _key: str) -> None:
+        with self.cv:
+            self.acks.add(ack.k)
+            self.gs_drops = ack.drops
+            self.cv.notify_all()
+
+    def _on_topology(self, msg: TopologyMsg, _key: str) -> None:
+        with self.cv:
+            self.sim.adopt_topology(msg)
+            for ev in self.events:
+                if ev["reconfigured_t"] is None and msg.t_s >= ev["t"] - 1e-9:
+                    inside = ev["uav"] in msg.uavs
+                    if (ev["kind"] == "uav_lost") != inside:
+                        ev["reconfigured_t"] = msg.t_s
+
+    def _on_event(self, ev: Event, _key: str) -> None:
+        with self.cv:
+            for e in self.events:
+                if e["uav"] == ev.uav and e["detected_t"] is None and ev.kind == f"{e['kind']}_detected":
+                    e["detected_t"] = ev.t_s
+
+    def _on_alive(self, key: str, alive: bool) -> None:
+        uav = keys.uav_of(key)
+        if uav is None:
+            return
+        with self.cv:
+            (self.alive.add if alive else self.alive.discard)(uav)
+            self.cv.notify_all()
+
+    def _on_gs_alive(self, _key: str, alive: bool) -> None:
+        with self.cv:
+            self.gs_alive = alive
+            self.cv.notify_all()
+
+    # --- the clock ---
+    def _wait(self, pred: Any, timeout_s: float) -> bool:
+        """Wait (wall clock) until pred() under the lock, or the timeout; returns pred()."""
+        with self.cv:
+            return self.cv.wait_for(pred, timeout=timeout_s)
+
+    def _new_event(self, kind: str, uav: int, t_s: float) -> None:
+        self.events.append({"kind": kind, "uav": uav, "t": t_s, "detected_t": None, "reconfigured_t": None})
+        self.bus.publish(keys.event(self.cfg.run), Event(kind=kind, t_s=t_s, uav=uav))
+
+    def live_at(self, k: int) -> list[int]:
+        """Who flies in tick k: candidates with a live token (in lockstep, waiting for new ones)."""
+        t_s = k * self.scn.clock.tick_s
+        sim = self.sim
+        for u in list(sim.uavs):
+            sched = sim.scheduled_lost.get(u)
+            if sched is not None and sched <= t_s + 1e-9 and u not in sim.lost:
+                sim.mark_lost(u, t_s)
+                self._new_event("uav_lost", u, t_s)
+        want = sim.candidates(t_s)
+        new = [u for u in want if u not in sim.joined]
+        if new and self.mode == "lockstep":
+            self._wait(lambda: set(new) <= self.alive, START_WAIT_S)
+        with self.cv:
+            alive = set(self.alive)
+        for u in want:
+            if u in sim.joined and u not in alive:  # gone without a schedule: killed or frozen
+                sim.mark_lost(u, t_s)
+                self._new_event("uav_lost", u, t_s)
+        live = [u for u in sim.candidates(t_s) if u in alive]
+        for u in live:
+            if u not in sim.joined:
+                sim.joined.add(u)
+                if sim.uav_rows[u].start_t_s > 0:
+                    self._new_event("uav_joins", u, t_s)
+        return live
+
+    def run(self) -> int:
+        """Tick until the duration; write summary.json; returns the exit status."""
+        ts = self.scn.clock.tick_s
+        n_ticks = round(self.duration / ts)
+        self._wait(lambda: self.gs_alive, START_WAIT_S)
+        wall0 = time.monotonic()
+        for k in range(n_ticks + 1):
+            final = k == n_ticks
+            live = self.live_at(k)
+            measured = self.sim.measured_losses(k, live)
+            self.sim.record(k, live, measured)
+            self.bus.publish(keys.tick(self.cfg.run), self.sim.tick(k, live, measured, final=final))
+            if k % 30 == 0:
+                self.log.info("t=%.0f s live=%s", k * ts, live)
+            if final:
+                break
+            if self.mode == "lockstep":
+                done = self._wait(
+                    lambda live=live, k=k: set(live) <= set(self.reports.get(k, {})) and k in self.acks,
+                    self.scn.clock.lockstep_deadline_s,
+                )
+                if not done:
+                    self.log.warning(
+                        "tick %d: deadline passed, missing %s",
+                        k,
+                        sorted(set(live) - set(self.reports.get(k, {}))),
+                    )
+            else:
+                next_wall = wall0 + (k + 1) * ts / max(self.speed, 1e-9)
+                time.sleep(max(0.0, next_wall - time.monotonic()))
+            with self.cv:
+                got = self.reports.pop(k, {})
+            self.sim.metrics.missed_reports += len(set(live) - set(got))
+            for rep in got.values():
+                self.sim.apply(rep)
+        wall = time.monotonic() - wall0
+        self._wait(lambda: n_ticks - 1 in self.acks, 2.0)
+        self.sim.metrics.events = self.events
+        summary = self.sim.summary(self.mode, wall, self.bus.drops.total + self.gs_drops)
+        if self.out is not None:
+            write_json(self.out / "summary.json", summary)
+        self.log.info("done: %d ticks in %.1f s", n_ticks, wall)
+        self.bus.close()
+        return 0
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write JSON to a temporary name, then rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=1, default=float))
+    os.replace(tmp, path)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Parse flags and run the world."""
+    p = argparse.ArgumentParser(prog="python -m world", description=__doc__)
+    add_scenario_flag(p)
+    add_bus_flags(p)
+    p.add_argument("--out", type=Path, default=None, help="run directory for summary.json")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default=None)
+    p.add_argument("--speed", type=float, default=None, help="realtime speed-up")
+    p.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    return WorldShell(p.parse_args(argv)).run()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,187 @@
+"""The world's state between ticks, without I/O: UAV states, targets, fading, truth and metrics.
+
+The shell (``world/__main__.py``) owns the bus and the clock; this core decides who is live, builds
+each Tick, applies the UAVs' reports, evaluates the true (faded) loss of every link and records the
+metrics of DESIGN.md §8.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from uavrelay.messages import Tick, TopologyMsg, UavReport
+from uavrelay.runtime import World
+from uavrelay.scenario import Scenario
+from world.dynamics import DeepFade, Fading, TargetTrack, link_name
+from world.metrics import HopLimits, RunMetrics, served
+
+
+@dataclass
+class UavTruth:
+    """Where a UAV is and how it flies (ENU m, m/s)."""
+
+    pos: np.ndarray
+    vel: np.ndarray
+
+
+@dataclass
+class WorldSim:
+    """State of the simulated world of one scenario."""
+
+    scn: Scenario
+    world: World
+    uavs: dict[int, UavTruth] = field(default_factory=dict)
+    lost: dict[int, float] = field(default_factory=dict)  # uav → sim time it was lost
+    joined: set[int] = field(default_factory=set)
+    topology: TopologyMsg | None = None
+
+    def __post_init__(self) -> None:
+        s = self.scn
+        self.tracks = [
+            TargetTrack(t.name, t.start_enu_m, t.velocity_enu_mps, t.report_period_s) for t in s.targets
+        ]
+        names = {t.name: f"target{l}" for l, t in enumerate(s.targets)}
+        fades = tuple(
+            DeepFade(
+                names.get(f.link[0], f.link[0]),
+                names.get(f.link[1], f.link[1]),
+                f.t_s,
+                f.duration_s,
+                f.depth_db,
+            )
+            for f in s.fading.deep_fades
+        )
+        self.fading = Fading(
+            s.seed, s.fading.shadowing_sigma_db, s.fading.correlation_time_s, s.clock.tick_s, fades
+        )
+        self.metrics = RunMetrics(n_targets=len(s.targets), tick_s=s.clock.tick_s)
+        self.limits = HopLimits(
+            s.base.max_loss_db, s.links.uav_max_loss_db, tuple(t.max_loss_db for t in s.targets)
+        )
+        self.uav_rows = {u.id: u for u in s.uavs}
+        self.scheduled_lost = {e.uav: e.t_s for e in s.events if e.kind == "uav_lost"}
+        self.drops_by_process: dict[str, int] = {}
+        for u in s.uavs:
+            self.uavs[u.id] = UavTruth(np.asarray(u.start_enu_m, dtype=np.float64), np.zeros(3))
+
+    def started(self, uav: int, t_s: float) -> bool:
+        """True once the UAV's start time has come."""
+        return self.uav_rows[uav].start_t_s <= t_s + 1e-9
+
+    def candidates(self, t_s: float) -> list[int]:
+        """UAVs that should be flying at t_s (started, not lost, not scheduled lost by then)."""
+        out = []
+        for u in sorted(self.uavs):
+            if not self.started(u, t_s) or u in self.lost:
+                continue
+            if u in self.scheduled_lost and self.scheduled_lost[u] <= t_s + 1e-9:
+                continue
+            out.append(u)
+        return out
+
+    def mark_lost(self, uav: int, t_s: float) -> None:
+        """The UAV is gone from t_s on."""
+        self.lost.setdefault(uav, t_s)
+
+    def targets_reported(self, t_s: float) -> list[list[float]]:
+        """Targets' positions as the system knows them at t_s."""
+        return [tr.reported_pos(t_s).tolist() for tr in self.tracks]
+
+    def measured_losses(self, k: int, live: list[int]) -> dict[str, float]:
+        """True faded loss of every link among base, live UAVs and targets at tick k, keyed 'a|b'."""
+        t_s = k * self.scn.clock.tick_s
+        base = np.asarray(self.scn.base.pos_enu_m, dtype=np.float64)
+        names, tx, rx = [], [], []
+        for u in live:
+            names.append(("base", f"uav{u}"))
+            tx.append(base)
+            rx.append(self.uavs[u].pos)
+            for v in live:
+                if v > u:
+                    names.append((f"uav{u}", f"uav{v}"))
+                    tx.append(self.uavs[u].pos)
+                    rx.append(self.uavs[v].pos)
+            for l, tr in enumerate(self.tracks):
+                names.append((f"uav{u}", f"target{l}"))
+                tx.append(self.uavs[u].pos)
+                rx.append(tr.true_pos(t_s))
+        if not names:
+            return {}
+        loss = self.world.model.loss_db(np.array(tx), np.array(rx))
+        return {
+            link_name(a, b): float(x + self.fading.fade_db(a, b, k))
+            for (a, b), x in zip(names, loss, strict=True)
+        }
+
+    def tick(self, k: int, live: list[int], measured: dict[str, float], final: bool = False) -> Tick:
+        """The Tick message of tick k."""
+        t_s = k * self.scn.clock.tick_s
+        states = {str(u): {"pos": self.uavs[u].pos.tolist(), "vel": self.uavs[u].vel.tolist()} for u in live}
+        return Tick(
+            k=k,
+            t_s=t_s,
+            live=live,
+            states=states,
+            targets_enu_m=self.targets_reported(t_s),
+            measured_db=measured,
+            final=final,
+        )
+
+    def record(self, k: int, live: list[int], measured: dict[str, float]) -> None:
+        """Metrics at tick k: service of each target under the topology in force, clearances, separations."""
+        t_s = k * self.scn.clock.tick_s
+        paths = self.topology.paths if self.topology is not None else []
+        now = [served(paths, l, measured, self.limits, set(live)) for l in range(len(self.tracks))]
+        self.metrics.record_service(t_s, now)
+        pos = {u: self.uavs[u].pos for u in live}
+        if pos:
+            xy = np.array([p[:2] for p in pos.values()])
+            ground = self.world.site.height_bilinear_enu(xy[:, 0], xy[:, 1])
+            self.metrics.record_motion(pos, dict(zip(pos, map(float, ground), strict=True)))
+
+    def apply(self, rep: UavReport) -> None:
+        """A UAV's report: its new state; hard-limit excess against its limits; solve statistics."""
+        u = self.uavs.get(rep.uav)
+        if u is None or rep.uav in self.lost:
+            return
+        lim = self.uav_rows[rep.uav].to_limits()
+        v = np.asarray(rep.vel_mps, dtype=np.float64)
+        speed = float(np.max(np.abs(v) - lim.v_bounds()))
+        accel = float(np.max(np.abs(v - u.vel) - self.scn.clock.tick_s * np.asarray(lim.accel_mps2)))
+        self.metrics.record_limits(max(speed, 0.0), max(accel, 0.0))
+        self.metrics.record_solve(rep.solve_ms, rep.step_ms, rep.status, rep.slacks)
+        u.pos = np.asarray(rep.pos_enu_m, dtype=np.float64)
+        u.vel = v
+        self.drops_by_process[f"uav{rep.uav}"] = rep.drops
+
+    def adopt_topology(self, msg: TopologyMsg) -> None:
+        """A newer topology from the ground station: logged as a reconfiguration."""
+        if self.topology is not None and msg.version <= self.topology.version:
+            return
+        self.topology = msg
+        self.metrics.reconfigurations.append(
+            {
+                "t": msg.t_s,
+                "version": msg.version,
+                "reason": msg.reason,
+                "paths": msg.paths,
+                "unserved": msg.unserved,
+            }
+        )
+
+    def summary(self, mode: str, wall_s: float, dropped: int) -> dict[str, Any]:
+        """summary.json content."""
+        m = self.metrics.summary()
+        names = [t.name for t in self.scn.targets]
+        return {
+            "scenario": self.scn.name,
+            "mode": mode,
+            "duration_s": self.metrics.times[-1] + self.scn.clock.tick_s if self.metrics.times else 0.0,
+            "wall_s": wall_s,
+            "targets": dict(zip(names, m.pop("targets"), strict=True)),
+            **m,
+            "dropped_messages": dropped + sum(self.drops_by_process.values()),
+        }
