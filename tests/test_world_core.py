@@ -1,0 +1,74 @@
+"""World core without processes: target reports, seeded fading, service of targets."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from world.dynamics import DeepFade, Fading, TargetTrack, link_name
+from world.metrics import HopLimits, RunMetrics, chain_hops, served
+
+
+def test_moving_target_is_reported_every_30_s() -> None:
+    t1 = TargetTrack("T1", (100.0, 6000.0, 10.0), (8.0, 0.0, 0.0), 30.0)
+    assert np.allclose(t1.true_pos(45.0), [460.0, 6000.0, 10.0])
+    assert np.allclose(t1.reported_pos(45.0), [340.0, 6000.0, 10.0])
+    assert np.allclose(t1.reported_pos(60.0), t1.true_pos(60.0))
+    still = TargetTrack("T2", (5000.0, 6000.0, 10.0))
+    assert np.allclose(still.reported_pos(123.0), [5000.0, 6000.0, 10.0])
+
+
+def test_fading_is_seeded_per_link_and_has_its_sigma() -> None:
+    a = Fading(seed=7, sigma_db=2.0, correlation_time_s=20.0, tick_s=1.0)
+    b = Fading(seed=7, sigma_db=2.0, correlation_time_s=20.0, tick_s=1.0)
+    c = Fading(seed=8, sigma_db=2.0, correlation_time_s=20.0, tick_s=1.0)
+    xa = [a.fade_db("uav1", "base", k) for k in range(3000)]
+    xb = [b.fade_db("base", "uav1", k) for k in range(3000)]  # order-free link name
+    assert xa == xb
+    assert xa[:50] != [c.fade_db("uav1", "base", k) for k in range(50)]
+    assert 1.4 < np.std(xa) < 2.6 and abs(np.corrcoef(xa[:-1], xa[1:])[0, 1] - np.exp(-1 / 20)) < 0.05
+    assert a.fade_db("uav2", "uav3", 5) != a.fade_db("uav1", "base", 5)
+
+
+def test_deep_fade_window() -> None:
+    f = Fading(
+        seed=1,
+        sigma_db=0.0,
+        correlation_time_s=20.0,
+        tick_s=1.0,
+        deep_fades=(DeepFade("base", "uav1", 90.0, 20.0, 30.0),),
+    )
+    assert f.fade_db("uav1", "base", 89) == 0.0
+    assert f.fade_db("uav1", "base", 90) == 30.0 and f.fade_db("uav1", "base", 109) == 30.0
+    assert f.fade_db("uav1", "base", 110) == 0.0 and f.fade_db("uav2", "base", 95) == 0.0
+
+
+def test_service_needs_every_hop_within_its_limit() -> None:
+    lim = HopLimits(110.0, 105.0, (112.0, 108.0))
+    assert chain_hops([1, 3], 0) == [
+        ("base", "uav1", "base"),
+        ("uav1", "uav3", "uav"),
+        ("uav3", "target0", "target"),
+    ]
+    loss = {
+        link_name("base", "uav1"): 100.0,
+        link_name("uav1", "uav3"): 104.0,
+        link_name("uav3", "target0"): 111.0,
+    }
+    paths = [[0, [1, 3], 5.0]]
+    assert served(paths, 0, loss, lim, {1, 3})
+    assert not served(paths, 0, loss, lim, {1})  # a relay is gone
+    assert not served(paths, 1, loss, lim, {1, 3})  # no path to target 1
+    loss[link_name("uav1", "uav3")] = 105.5
+    assert not served(paths, 0, loss, lim, {1, 3})
+
+
+def test_metrics_first_served_and_outage() -> None:
+    m = RunMetrics(n_targets=1, tick_s=1.0)
+    for t in range(10):
+        m.record_service(float(t), [t >= 3 and not 5 <= t < 8])
+    m.events = [{"kind": "uav_lost", "uav": 4, "t": 5.0, "detected_t": 5.0, "reconfigured_t": 6.0}]
+    s = m.summary()
+    assert s["targets"][0]["first_served_t"] == 3.0
+    assert s["targets"][0]["served_fraction"] == 0.4
+    assert abs(s["targets"][0]["served_fraction_since_first"] - 4 / 7) < 1e-12
+    assert s["events"][0]["outage_s"] == [3.0]
