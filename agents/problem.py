@@ -91,7 +91,7 @@ class MpcSettings:
     ts_s: float = 1.0
     alpha: float | None = None  # default 0.1 / v_max² (paper)
     weights: SlackWeights = field(default_factory=SlackWeights)
-    samples: str = "grid:3"  # Ñ sample design over the reachable box (planes.unit_samples)
+    samples: str = "halton:12"  # Ñ = 20 samples over the reachable box (planes.unit_samples; bench mpc)
     min_loss_plane: str = (
         "lower"  # plane for the UAV–UAV lower bound: "lower" (conservative) or "upper" (paper)
     )

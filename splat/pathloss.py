@@ -66,6 +66,8 @@ class Links:
     rx_agl_m: FloatArray
     distance_m: FloatArray  # straight-line antenna-to-antenna distance, for free-space fallbacks
     warnings: IntArray
+    ground_tx_m: FloatArray  # SPLAT!'s ground elevation at each site (nearest lattice), m
+    ground_rx_m: FloatArray
 
     @property
     def size(self) -> int:
@@ -104,8 +106,10 @@ def _rows(a: ArrayLike, name: str) -> FloatArray:
     return arr
 
 
-def _stacked_links(lat_c: FloatArray, lonw_c: FloatArray, agl_m: FloatArray, distance_m: FloatArray) -> Links:
-    """Links from stacked [tx; rx] canonical sites (2B,) and AGL heights, raising low antennas."""
+def _stacked_links(
+    lat_c: FloatArray, lonw_c: FloatArray, agl_m: FloatArray, distance_m: FloatArray, ground_m: FloatArray
+) -> Links:
+    """Links from stacked [tx; rx] canonical sites (2B,), AGL and ground heights, raising low antennas."""
     B = lat_c.shape[0] // 2
     raised = agl_m < MIN_AGL_M
     agl = np.maximum(agl_m, MIN_AGL_M)
@@ -118,6 +122,8 @@ def _stacked_links(lat_c: FloatArray, lonw_c: FloatArray, agl_m: FloatArray, dis
         rx_agl_m=agl[B:],
         distance_m=distance_m,
         warnings=np.where(raised[:B] | raised[B:], WARN_AGL_RAISED, 0).astype(np.int64),
+        ground_tx_m=ground_m[:B],
+        ground_rx_m=ground_m[B:],
     )
 
 
@@ -130,8 +136,9 @@ def links_from_enu(terrain: Terrain, frame: EnuFrame, tx_enu_m: ArrayLike, rx_en
     lat, lon = frame.to_geodetic(np.concatenate([tx[:, 0], rx[:, 0]]), np.concatenate([tx[:, 1], rx[:, 1]]))
     terrain.nearest_index(lat, lon)  # raises TerrainError for a site off the data
     lat_c, lonw_c = canonical_sites(lat, lon)
-    agl = np.concatenate([tx[:, 2], rx[:, 2]]) - lattice_heights_m(terrain, lat_c, lonw_c)
-    return _stacked_links(lat_c, lonw_c, agl, np.linalg.norm(rx - tx, axis=1))
+    ground = lattice_heights_m(terrain, lat_c, lonw_c)
+    agl = np.concatenate([tx[:, 2], rx[:, 2]]) - ground
+    return _stacked_links(lat_c, lonw_c, agl, np.linalg.norm(rx - tx, axis=1), ground)
 
 
 def links_from_geodetic(
@@ -153,7 +160,8 @@ def links_from_geodetic(
     ground = lattice_heights_m(terrain, lat_c, lonw_c)
     geo = path_geometry(lat_c[:B], lonw_c[:B], lat_c[B:], lonw_c[B:], terrain.ppd)
     amsl = ground + np.maximum(agl, MIN_AGL_M)
-    return _stacked_links(lat_c, lonw_c, agl, np.hypot(geo.total_mi * METERS_PER_MILE, amsl[B:] - amsl[:B]))
+    dist = np.hypot(geo.total_mi * METERS_PER_MILE, amsl[B:] - amsl[:B])
+    return _stacked_links(lat_c, lonw_c, agl, dist, ground)
 
 
 class PathLossModel(ABC):
@@ -239,8 +247,8 @@ class ItmModel(PathLossModel):
             loss_db=np.where(short, fs, res.loss_db)[inv],
             mode=np.where(short, MODE_FREE_SPACE, res.mode)[inv],
             warnings=links.warnings | np.where(short, WARN_SHORT_LINK, res.warnings)[inv],
-            ground_tx_m=lattice_heights_m(t, links.tx_lat_deg, links.tx_lonw_deg),
-            ground_rx_m=lattice_heights_m(t, links.rx_lat_deg, links.rx_lonw_deg),
+            ground_tx_m=links.ground_tx_m,
+            ground_rx_m=links.ground_rx_m,
             error=np.where(short, 0, res.error)[inv],
         )
 

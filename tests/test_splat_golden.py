@@ -25,6 +25,8 @@ def _links(g: dict[str, np.ndarray]) -> Links:
         rx_agl_m=g["rx_agl_m"],
         distance_m=np.hypot(g["rx_x_m"] - g["tx_x_m"], g["rx_y_m"] - g["tx_y_m"]),
         warnings=np.zeros(g["loss_db"].shape[0], dtype=np.int64),
+        ground_tx_m=g["ground_tx_m"],
+        ground_rx_m=g["ground_rx_m"],
     )
 
 
@@ -35,8 +37,14 @@ def test_golden_olditm_agrees_to_0_03_db(terrain: Terrain, frame: EnuFrame) -> N
     diff = np.abs(ours.loss_db - g["loss_db"])
     # SPLAT! prints two decimals: a perfect match is within 0.005 dB of the printed value.
     assert diff.max() <= TOL_DB, f"max |Δ| {diff.max():.3f} dB at link {int(diff.argmax())}"
-    assert np.array_equal(np.round(ours.ground_tx_m, 2), g["ground_tx_m"])
-    assert np.array_equal(np.round(ours.ground_rx_m, 2), g["ground_rx_m"])
+    links = links_from_enu(
+        terrain,
+        frame,
+        np.column_stack([g["tx_x_m"], g["tx_y_m"], g["tx_z_m"]]),
+        np.column_stack([g["rx_x_m"], g["rx_y_m"], g["rx_z_m"]]),
+    )
+    assert np.array_equal(np.round(links.ground_tx_m, 2), g["ground_tx_m"])
+    assert np.array_equal(np.round(links.ground_rx_m, 2), g["ground_rx_m"])
 
 
 def test_golden_sites_are_what_links_from_enu_gives(terrain: Terrain, frame: EnuFrame) -> None:

@@ -361,7 +361,7 @@ class MpcSpec:
     """MPC settings: horizon N, plane sample design, UAV–UAV lower-bound plane and slack bound, α override."""
 
     horizon: int = checked(10, ge=1)
-    samples: str = "grid:3"
+    samples: str = "halton:12"
     min_loss_plane: str = checked("lower", choices=("lower", "upper"))
     lower_slack_max_db: float = checked(20.0, ge=0.0)
     alpha: float | None = checked(None, gt=0.0)  # absent: 0.1 / v_max² per UAV (paper)
