@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import ConvexHull, QhullError
 
 from agents.lp_small import solve_lp_ge
 from splat.terrain import SiteTerrain
@@ -44,10 +45,35 @@ class Plane:
         return np.asarray(p, dtype=np.float64) @ self.coef[:-1] + self.coef[-1]
 
 
+def _hull_plane(a_pts: FloatArray, y: FloatArray) -> FloatArray | None:
+    """The LP's optimum by geometry: the facet of the upper convex hull of (p − centre, y) above the centre.
+
+    The upper hull is the lower envelope of its facets' planes, so the LP's optimal plane is the
+    upper facet lowest at the centre (Qhull, in C). None for degenerate samples (flat, too few).
+    """
+    d = a_pts.shape[1]
+    if a_pts.shape[0] < d + 2 or d > 3:  # hulls in more than 4 dimensions cost more than the LP
+        return None
+    try:
+        eq = ConvexHull(np.column_stack([a_pts, y])).equations  # n·(p, y) + off = 0, outward n
+    except QhullError:
+        return None
+    up = eq[eq[:, d] > 1e-9]
+    if up.shape[0] == 0:
+        return None
+    at_centre = -up[:, d + 1] / up[:, d]
+    k = int(np.argmin(at_centre))
+    return np.append(-up[k, :d] / up[k, d], at_centre[k])
+
+
 def fit_plane(
     points: FloatArray, values: FloatArray, *, upper: bool = True, warm: FloatArray | None = None
 ) -> Plane:
-    """The plane above (upper) or below (lower) all samples, extreme at their centre; points (n, d)."""
+    """The plane above (upper) or below (lower) all samples, extreme at their centre; points (n, d).
+
+    Solved as the hull facet above the centre (fast path) and checked against every sample; when the
+    samples are degenerate or the check fails, by the LP (active set from a level or warm start).
+    """
     pts = np.asarray(points, dtype=np.float64)
     y = np.asarray(values, dtype=np.float64)
     if pts.ndim != 2 or y.shape != (pts.shape[0],) or pts.shape[0] < 1:
@@ -57,23 +83,18 @@ def fit_plane(
     n, d = pts.shape
     centre = pts.mean(axis=0)
     a = np.column_stack([pts - centre, np.ones(n)])
-    c = np.zeros(d + 1)
-    c[-1] = 1.0
-    # start from a level plane, or from the gradient of a previous fit (warm start), lifted to feasibility
-    grad0 = np.zeros(d) if warm is None else np.asarray(warm, dtype=np.float64)
-    x0 = np.append(grad0 if upper else -grad0, 0.0)
-    if upper:
-        x0[-1] = float(np.max(y - a[:, :d] @ grad0))
-        sol = solve_lp_ge(c, a, y, x0)
-        g = sol.x
-        gap = a @ g - y
-    else:
-        x0[-1] = float(np.max(a[:, :d] @ grad0 - y))  # x = −g: max g_0 s.t. a g ≤ y ⇔ min x_0 s.t. a x ≥ −y
-        sol = solve_lp_ge(c, a, -y, x0)
-        g = -sol.x
-        gap = y - a @ g
+    sign = 1.0 if upper else -1.0
+    ys = sign * y  # a lower plane of y is minus the upper plane of −y
+    g = _hull_plane(a[:, :d], ys)
+    if g is None or (a @ g - ys).min() < -1e-7 * (1.0 + np.abs(ys).max()):
+        c = np.zeros(d + 1)
+        c[-1] = 1.0
+        grad0 = np.zeros(d) if warm is None else sign * np.asarray(warm, dtype=np.float64)
+        x0 = np.append(grad0, float(np.max(ys - a[:, :d] @ grad0)))  # feasible: lifted to the highest sample
+        g = solve_lp_ge(c, a, ys, x0).x
+    gap = np.maximum(a @ g - ys, 0.0)
+    g = sign * g
     coef = np.append(g[:-1], g[-1] - g[:-1] @ centre)
-    gap = np.maximum(gap, 0.0)
     return Plane(coef=coef, upper=upper, n_samples=n, max_gap=float(gap.max()), mean_gap=float(gap.mean()))
 
 
