@@ -38,7 +38,9 @@ class BusConfig:
 def add_bus_flags(p: argparse.ArgumentParser) -> None:
     """The transport flags every process takes (the same for all)."""
     p.add_argument("--connect", default=DEFAULT_ENDPOINT, help="router endpoint (tcp/HOST:PORT)")
-    p.add_argument("--mode", choices=("client", "peer"), default="client", help="Zenoh mode of this process")
+    p.add_argument(
+        "--zenoh-mode", choices=("client", "peer"), default="client", help="this process's Zenoh mode"
+    )
     p.add_argument(
         "--lease-ms", type=int, default=1000, help="transport lease: a silent peer is gone after it"
     )
@@ -47,7 +49,7 @@ def add_bus_flags(p: argparse.ArgumentParser) -> None:
 
 def bus_config(args: argparse.Namespace) -> BusConfig:
     """BusConfig from parsed flags."""
-    return BusConfig(endpoint=args.connect, mode=args.mode, lease_ms=args.lease_ms, run=args.run)
+    return BusConfig(endpoint=args.connect, mode=args.zenoh_mode, lease_ms=args.lease_ms, run=args.run)
 
 
 def _config(

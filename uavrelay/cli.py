@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from collections.abc import Sequence
 
-from uavrelay import pathloss_cli
+from uavrelay import launcher, pathloss_cli
 from uavrelay.bench import cli as bench_cli
 
 
@@ -16,6 +16,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("pathloss", help="path loss of the links in a CSV (itm or the real SPLAT!)")
     pathloss_cli.add_arguments(p)
     p.set_defaults(func=pathloss_cli.main)
+    r = sub.add_parser("run", help="run a scenario as local processes (router, world, GS, agents)")
+    launcher.add_arguments(r)
+    r.set_defaults(func=launcher.main)
     b = sub.add_parser("bench", help="benchmarks, JSON on stdout (DESIGN.md §10)")
     bench_cli.add_arguments(b)
     b.set_defaults(func=bench_cli.main)

@@ -167,7 +167,7 @@ class WorldShell:
         wall = time.monotonic() - wall0
         self._wait(lambda: n_ticks - 1 in self.acks, 2.0)
         self.sim.metrics.events = self.events
-        summary = self.sim.summary(self.mode, wall, self.bus.drops.total + self.gs_drops)
+        summary = self.sim.summary(self.mode, wall, self.bus.drops.total + self.gs_drops, self.duration)
         if self.out is not None:
             write_json(self.out / "summary.json", summary)
         self.log.info("done: %d ticks in %.1f s", n_ticks, wall)

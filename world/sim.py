@@ -172,7 +172,7 @@ class WorldSim:
             }
         )
 
-    def summary(self, mode: str, wall_s: float, dropped: int) -> dict[str, Any]:
+    def summary(self, mode: str, wall_s: float, dropped: int, duration_s: float) -> dict[str, Any]:
         """summary.json content."""
         m = self.metrics.summary()
         names = [t.name for t in self.scn.targets]

@@ -6,10 +6,10 @@ import argparse
 import json
 import sys
 
-from uavrelay.bench import mpc, propagation
+from uavrelay.bench import mpc, propagation, topology
 from uavrelay.bench.common import format_table, report
 
-BENCHES = {"propagation": propagation.run, "mpc": mpc.run}
+BENCHES = {"propagation": propagation.run, "mpc": mpc.run, "topology": topology.run}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

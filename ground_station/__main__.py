@@ -1,0 +1,93 @@
+"""`python -m ground_station --scenario F`: the ground station — when to reconfigure, and the bus around it.
+
+Reconfigures at start, every period (60 s), when a UAV is lost or joins, and when a link in use fades
+beyond its limit; publishes a versioned topology that agents adopt at their next step, then
+acknowledges the tick (the lockstep world waits for that). On start it asks the agents for the
+topology they hold, so a restarted ground station carries on from the bus.
+"""
+
+from __future__ import annotations
+
+import argparse
+import queue
+import threading
+
+import numpy as np
+
+from ground_station.service import GroundStation
+from uavrelay import keys
+from uavrelay.bus import Bus, add_bus_flags, bus_config
+from uavrelay.messages import Event, GsAck, MessageError, Tick, TopologyMsg, decode
+from uavrelay.runtime import add_scenario_flag, build_world, load_or_exit, setup_logging
+
+IDLE_TIMEOUT_S = 600.0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the ground station until the world's final tick."""
+    p = argparse.ArgumentParser(prog="python -m ground_station", description=__doc__)
+    add_scenario_flag(p)
+    add_bus_flags(p)
+    args = p.parse_args(argv)
+    log = setup_logging("ground_station")
+    scn = load_or_exit(args.scenario, "ground_station")
+    world = build_world(scn)
+    gs = GroundStation(scn, world.model)
+    cfg = bus_config(args)
+    bus = Bus(cfg)
+    ticks: queue.Queue[Tick] = queue.Queue()
+    gone: set[int] = set()
+    lock = threading.Lock()
+
+    def on_alive(key: str, alive: bool) -> None:
+        uav = keys.uav_of(key)
+        if uav is not None and not alive:
+            with lock:
+                gone.add(uav)
+
+    bus.subscribe(keys.tick(cfg.run), Tick, lambda t, _k: ticks.put(t))
+    bus.watch_alive(keys.alive_all(cfg.run), on_alive)
+    for reply in bus.session.get(keys.topology_store(cfg.run, "*"), timeout=2.0):  # rebuild from the bus
+        if reply.ok is None:
+            continue
+        try:
+            msg = decode(reply.ok.payload.to_bytes(), TopologyMsg)
+        except MessageError:  # a malformed payload: nothing to resume from
+            continue
+        assert isinstance(msg, TopologyMsg)
+        gs.resume(msg)
+    bus.token(keys.gs_alive(cfg.run))
+    log.info("up (topology version %d)", gs.version)
+    while True:
+        try:
+            tick = ticks.get(timeout=IDLE_TIMEOUT_S)
+        except queue.Empty:
+            log.error("no tick for %.0f s: giving up", IDLE_TIMEOUT_S)
+            bus.close()
+            return 1
+        if tick.final:
+            break
+        with lock:
+            seen_gone = set(gone)
+            gone.clear()
+        decision = gs.on_tick(tick, seen_gone)
+        for kind, uav in decision.detections:
+            bus.publish(keys.event(cfg.run), Event(kind=kind, t_s=tick.t_s, uav=uav))
+        if decision.topology is not None:
+            bus.publish(keys.topology(cfg.run), decision.topology)
+            served = [int(np.round(x)) for x in decision.topology.unserved]
+            log.info(
+                "t=%.0f s topology v%d (%s) unserved=%s",
+                tick.t_s,
+                decision.topology.version,
+                decision.topology.reason,
+                served,
+            )
+        bus.publish(keys.gs_ack(cfg.run), GsAck(k=tick.k, version=gs.version, drops=bus.drops.total))
+    log.info("final tick: bye")
+    bus.close()
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

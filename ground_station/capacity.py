@@ -1,0 +1,88 @@
+"""Edge capacities of the graphs (31)–(33): h = c̄ − ĉ (29) with c̄ from the LP (30), in dB of margin.
+
+Two rules, both from the same (29):
+
+- ``"paper"``: every link gets h = c̄ − ĉ > 0, exactly as the paper (the reference's default).
+- ``"limits"`` (production's default): for target l, if some chain base → … → target exists whose every
+  hop is within its limit (c̄_{i-0}, c̄_{i-j}, c̄_{i-(M+l)}), the hops over their limit get capacity 0 in
+  that target's graph, so every path chosen for it is one a radio engineer accepts; when no such chain
+  exists the target's graph keeps the paper's capacities (best effort: the MPC's slacks then pull the
+  UAVs towards feasibility). The lower bound c_{i-j} is a separation constraint for the MPC, not a
+  radio limit, and does not change capacities.
+
+Links with +inf loss (no link) get capacity 0 under both rules and are left out of c̄.
+Reference and production consume the same capacity arrays, so their equivalence holds rule by rule.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ground_station.model import LossTable
+
+RULES = ("paper", "limits")
+
+
+@dataclass(frozen=True, eq=False)
+class Capacities:
+    """Capacity matrices (L, M+2, M+2) (node 0 base, 1..M UAVs, M+1 target l), c̄ (dB), per-target flags."""
+
+    cap: np.ndarray
+    c_bar_db: float
+    within: np.ndarray  # (L, M+2, M+2) bool: the hop is within its limit
+    chain_within_limits: np.ndarray  # (L,) bool: some base → target chain has every hop within its limit
+    rule: str
+
+
+def c_bar_db(base: np.ndarray, uav: np.ndarray, target: np.ndarray, eps_c_db: float) -> float:
+    """Solution of LP (30): the largest finite approximate loss over all UAV links plus ε_c (dB)."""
+    m = base.shape[0]
+    off = ~np.eye(m, dtype=bool)
+    vals = np.concatenate([base, uav[off], target.ravel()])
+    vals = vals[np.isfinite(vals)]
+    return float(vals.max() + eps_c_db) if vals.size else float(eps_c_db)
+
+
+def _reachable(adj: np.ndarray) -> np.ndarray:
+    """(L,) bool: node K−1 is reachable from node 0 in each boolean adjacency matrix adj (L, K, K)."""
+    n_t, k, _ = adj.shape
+    reach = np.zeros((n_t, k), dtype=bool)
+    reach[:, 0] = True
+    for _ in range(k):
+        new = reach | np.einsum("lk,lkj->lj", reach, adj)
+        if (new == reach).all():
+            break
+        reach = new
+    return reach[:, k - 1] if k else np.zeros(n_t, dtype=bool)
+
+
+def capacities(table: LossTable, rule: str = "paper", eps_c_db: float = 1.0) -> Capacities:
+    """Capacities (29) of every target's graph (31)–(33) under `rule` ("paper" or "limits"), dB."""
+    if rule not in RULES:
+        raise ValueError(f"unknown capacity rule {rule!r}; expected one of {RULES}")
+    if not np.isfinite(eps_c_db) or eps_c_db <= 0:
+        raise ValueError("eps_c_db must be a positive finite number (the ε_c of (30))")
+    base, uav, target = table.effective()
+    m, n_t = table.m, table.n_targets
+    k = m + 2
+    cb = c_bar_db(base, uav, target, eps_c_db)
+    h = np.zeros((k, k))
+    ok = np.zeros((k, k), dtype=bool)
+    off = ~np.eye(m, dtype=bool)
+    h[0, 1 : m + 1] = cb - base
+    ok[0, 1 : m + 1] = base <= table.base_limit_db
+    h[1 : m + 1, 1 : m + 1] = np.where(off, cb - uav, 0.0)
+    ok[1 : m + 1, 1 : m + 1] = off & (uav <= table.uav_limit_db)
+    cap = np.repeat(h[None], n_t, axis=0)
+    within = np.repeat(ok[None], n_t, axis=0)
+    cap[:, 1 : m + 1, k - 1] = (cb - target).T
+    within[:, 1 : m + 1, k - 1] = (target <= table.target_limit_db).T
+    cap[~np.isfinite(cap)] = 0.0  # +inf loss: no link
+    cap = np.maximum(cap, 0.0)
+    within &= cap > 0
+    chain = _reachable(within)
+    if rule == "limits":
+        cap = np.where(chain[:, None, None] & ~within, 0.0, cap)
+    return Capacities(cap=cap, c_bar_db=cb, within=within, chain_within_limits=chain, rule=rule)

@@ -1,0 +1,174 @@
+"""The ground station's decisions without I/O: when to reconfigure, the loss table, the published topology.
+
+Triggers (DESIGN.md §7): the first tick, every ``period_s``, a UAV lost or joined, and a link in use
+whose measured (faded) loss goes beyond its limit (once per fade, not every tick it lasts).
+Capacities use the approximate losses at the current positions (the planes' value at t|t is the
+model's loss there) and the world's measured losses, so a faded link loses capacity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ground_station.model import LossTable, Topology, loss_table
+from ground_station.reconfigure import reconfigure
+from splat.pathloss import PathLossModel
+from uavrelay.messages import Tick, TopologyMsg
+from uavrelay.scenario import Scenario
+from world.dynamics import link_name
+from world.metrics import HopLimits, chain_hops
+
+
+@dataclass
+class Decision:
+    """What a tick led to: a new topology (or None) and detection events (kind, uav)."""
+
+    topology: TopologyMsg | None
+    detections: list[tuple[str, int]] = field(default_factory=list)
+
+
+def to_message(topo: Topology, version: int, tick: Tick, reason: str) -> TopologyMsg:
+    """The bus record of a Topology (UAV ids, not indices)."""
+    ids = list(topo.uav_ids)
+    edges = [[ids[i], ids[j], l] for l, i, j in zip(*np.nonzero(topo.psi), strict=True)]
+    target_of = {str(ids[i]): int(x) - len(ids) - 1 for i, x in enumerate(topo.xi) if x > 0}
+    paths = [[l, list(p.uavs), float(p.flow)] for l, ps in enumerate(topo.paths) for p in ps]
+    return TopologyMsg(
+        version=version,
+        t_s=tick.t_s,
+        k=tick.k,
+        reason=reason,
+        base_uavs=[ids[i] for i in np.flatnonzero(topo.phi)],
+        edges=[[int(a) for a in e] for e in edges],
+        target_of=target_of,
+        paths=paths,
+        objective=float(topo.objective),
+        unserved=[int(u) for u in topo.unserved],
+        uavs=ids,
+    )
+
+
+class GroundStation:
+    """Reconfiguration policy and state of the ground station."""
+
+    def __init__(self, scn: Scenario, model: PathLossModel) -> None:
+        self.scn = scn
+        self.model = model
+        self.version = 0
+        self.current: Topology | None = None
+        self.msg: TopologyMsg | None = None
+        self.members: set[int] = set()
+        self.last_t = -np.inf
+        self.beyond: set[str] = set()  # links of the paths beyond their limit at the previous tick
+        self.limits = HopLimits(
+            scn.base.max_loss_db, scn.links.uav_max_loss_db, tuple(t.max_loss_db for t in scn.targets)
+        )
+
+    def resume(self, msg: TopologyMsg) -> None:
+        """Carry on from a topology found on the bus (after a restart)."""
+        if msg.version > self.version:
+            self.version, self.msg, self.members, self.last_t = msg.version, msg, set(msg.uavs), msg.t_s
+
+    def faded_links(self, tick: Tick) -> set[str]:
+        """Links of the current paths whose measured loss is beyond their limit."""
+        out: set[str] = set()
+        if self.msg is None:
+            return out
+        for entry in self.msg.paths:
+            l, uavs = int(entry[0]), [int(u) for u in entry[1]]
+            for a, b, kind in chain_hops(uavs, l):
+                lim = {"base": self.limits.base_max_db, "uav": self.limits.uav_max_db}.get(
+                    kind, self.limits.target_max_db[l]
+                )
+                if tick.measured_db.get(link_name(a, b), -np.inf) > lim:
+                    out.add(link_name(a, b))
+        return out
+
+    def on_tick(self, tick: Tick, gone: set[int]) -> Decision:
+        """Decide on this tick; returns the new topology to publish, if any."""
+        live = set(tick.live) - gone
+        reasons: list[str] = []
+        dec = Decision(None)
+        if self.version == 0:
+            reasons.append("initial")
+        lost = sorted(self.members - live)
+        joined = sorted(live - self.members) if self.version > 0 else []
+        if lost:
+            reasons.append("uav lost " + ",".join(map(str, lost)))
+            dec.detections += [("uav_lost_detected", u) for u in lost]
+        if joined:
+            reasons.append("uav joined " + ",".join(map(str, joined)))
+            dec.detections += [("uav_joins_detected", u) for u in joined]
+        if tick.t_s - self.last_t >= self.scn.reconfiguration.period_s - 1e-9:
+            reasons.append("periodic")
+        # a fade: a link in use that was within its limit at the previous tick and is beyond it now
+        beyond = self.faded_links(tick) if self.scn.reconfiguration.fade_trigger else set()
+        faded = beyond - self.beyond if self.msg is not None and tick.k > self.msg.k + 1 else set()
+        if faded:
+            reasons.append("link fade " + ",".join(sorted(faded)))
+        self.beyond = beyond
+        if not reasons or not live:
+            if not live and self.members:
+                self.members = set()
+            return dec
+        table = self.loss_table(tick, sorted(live))
+        rc = self.scn.reconfiguration
+        topo = reconfigure(table, self.current, epsilon=rc.epsilon, eps_c_db=rc.epsilon_c, lost=tuple(lost))
+        self.current = topo
+        self.version += 1
+        self.msg = to_message(topo, self.version, tick, "; ".join(reasons))
+        self.members = set(table.uav_ids)
+        if "periodic" in reasons or "initial" in reasons:
+            self.last_t = tick.t_s
+        dec.topology = self.msg
+        return dec
+
+    def loss_table(self, tick: Tick, live: list[int]) -> LossTable:
+        """Approximate losses at the tick's positions (one batched call) with the tick's measured losses."""
+        s = self.scn
+        pos = {u: np.asarray(tick.states[str(u)]["pos"], dtype=np.float64) for u in live}
+        base = np.asarray(s.base.pos_enu_m, dtype=np.float64)
+        tg = [np.asarray(t, dtype=np.float64) for t in tick.targets_enu_m]
+        m, n_t = len(live), len(tg)
+        tx, rx = [], []
+        for u in live:
+            tx.append(base)
+            rx.append(pos[u])
+        for u in live:
+            for v in live:
+                tx.append(pos[u])
+                rx.append(pos[v] if v != u else pos[u] + 1.0)
+        for u in live:
+            for t in tg:
+                tx.append(pos[u])
+                rx.append(t)
+        loss = self.model.loss_db(np.array(tx), np.array(rx))
+        base_db = loss[:m]
+        uav_db = loss[m : m + m * m].reshape(m, m)
+        target_db = loss[m + m * m :].reshape(m, n_t)
+        meas = tick.measured_db
+
+        def measured(a: str, b: str, approx: float) -> float:  # a link the world did not report: approximate
+            return float(meas.get(link_name(a, b), approx))
+
+        return loss_table(
+            base_db,
+            uav_db,
+            target_db,
+            base_limit_db=s.base.max_loss_db,
+            uav_limit_db=s.links.uav_max_loss_db,
+            uav_min_db=s.links.uav_min_loss_db,
+            target_limit_db=np.array([t.max_loss_db for t in s.targets]),
+            uav_ids=live,
+            measured_base_db=[measured("base", f"uav{u}", base_db[i]) for i, u in enumerate(live)],
+            measured_uav_db=[
+                [measured(f"uav{u}", f"uav{v}", uav_db[i, j]) if u != v else 0.0 for j, v in enumerate(live)]
+                for i, u in enumerate(live)
+            ],
+            measured_target_db=[
+                [measured(f"uav{u}", f"target{l}", target_db[i, l]) for l in range(n_t)]
+                for i, u in enumerate(live)
+            ],
+        )
