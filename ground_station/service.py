@@ -71,20 +71,49 @@ class GroundStation:
         if msg.version > self.version:
             self.version, self.msg, self.members, self.last_t = msg.version, msg, set(msg.uavs), msg.t_s
 
+    def _node_pos(self, tick: Tick, node: str) -> np.ndarray | None:
+        """Position of a node ('base', 'uav<i>', 'target<l>') as the system knows it at the tick."""
+        if node == "base":
+            return np.asarray(self.scn.base.pos_enu_m, dtype=np.float64)
+        if node.startswith("target"):
+            return np.asarray(tick.targets_enu_m[int(node[6:])], dtype=np.float64)
+        st = tick.states.get(node[3:])
+        return None if st is None else np.asarray(st["pos"], dtype=np.float64)
+
     def faded_links(self, tick: Tick) -> set[str]:
-        """Links of the current paths whose measured loss is beyond their limit."""
-        out: set[str] = set()
+        """Links of the current paths that fade: beyond their limit, and worse than predicted by the margin.
+
+        The prediction is the model's loss at the positions the system knows; the measured loss is the
+        world's (with fading). Geometry alone (a moving target, a drifting relay) is not a fade.
+        """
         if self.msg is None:
-            return out
+            return set()
+        hops: dict[str, tuple[str, str, float]] = {}
         for entry in self.msg.paths:
             l, uavs = int(entry[0]), [int(u) for u in entry[1]]
             for a, b, kind in chain_hops(uavs, l):
                 lim = {"base": self.limits.base_max_db, "uav": self.limits.uav_max_db}.get(
                     kind, self.limits.target_max_db[l]
                 )
-                if tick.measured_db.get(link_name(a, b), -np.inf) > lim:
-                    out.add(link_name(a, b))
-        return out
+                name = link_name(a, b)
+                if tick.measured_db.get(name, -np.inf) > lim:
+                    hops[name] = (a, b, lim)
+        if not hops:
+            return set()
+        ends = [(self._node_pos(tick, a), self._node_pos(tick, b)) for a, b, _ in hops.values()]
+        keep = [i for i, (p, q) in enumerate(ends) if p is not None and q is not None]
+        if not keep:
+            return set()
+        names = list(hops)
+        tx = np.array([ends[i][0] for i in keep])
+        rx = np.array([ends[i][1] for i in keep])
+        predicted = self.model.loss_db(tx, rx)
+        margin = self.scn.reconfiguration.fade_margin_db
+        return {
+            names[i]
+            for i, pred in zip(keep, predicted, strict=True)
+            if tick.measured_db[names[i]] - pred > margin
+        }
 
     def on_tick(self, tick: Tick, gone: set[int]) -> Decision:
         """Decide on this tick; returns the new topology to publish, if any."""
@@ -103,9 +132,9 @@ class GroundStation:
             dec.detections += [("uav_joins_detected", u) for u in joined]
         if tick.t_s - self.last_t >= self.scn.reconfiguration.period_s - 1e-9:
             reasons.append("periodic")
-        # a fade: a link in use that was within its limit at the previous tick and is beyond it now
+        # a fade: a link in use beyond its limit and worse than predicted; reported once per fade
         beyond = self.faded_links(tick) if self.scn.reconfiguration.fade_trigger else set()
-        faded = beyond - self.beyond if self.msg is not None and tick.k > self.msg.k + 1 else set()
+        faded = beyond - self.beyond
         if faded:
             reasons.append("link fade " + ",".join(sorted(faded)))
         self.beyond = beyond

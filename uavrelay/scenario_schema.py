@@ -375,6 +375,7 @@ class ReconfigurationSpec:
     epsilon: float = checked(1.0, ge=0.0)
     epsilon_c: float = checked(1.0, ge=0.0)
     fade_trigger: bool = True
+    fade_margin_db: float = checked(6.0, ge=0.0)  # a fade: measured − predicted above this (4σ of shadowing)
 
 
 @dataclass(frozen=True)

@@ -51,6 +51,7 @@ class WorldShell:
         self.bus.watch_alive(keys.alive_all(run), self._on_alive)
         self.bus.watch_alive(keys.gs_alive(run), self._on_gs_alive)
         self.events: list[dict[str, Any]] = []
+        self.trajectory: list[list[float]] = []
 
     # --- bus callbacks (Zenoh threads) ---
     def _on_report(self, rep: UavReport, _key: str) -> None:
@@ -140,6 +141,7 @@ class WorldShell:
             live = self.live_at(k)
             measured = self.sim.measured_losses(k, live)
             self.sim.record(k, live, measured)
+            self.trajectory.extend(self.sim.trajectory_rows(k, live))
             self.bus.publish(keys.tick(self.cfg.run), self.sim.tick(k, live, measured, final=final))
             if k % 30 == 0:
                 self.log.info("t=%.0f s live=%s", k * ts, live)
@@ -170,6 +172,11 @@ class WorldShell:
         summary = self.sim.summary(self.mode, wall, self.bus.drops.total + self.gs_drops, self.duration)
         if self.out is not None:
             write_json(self.out / "summary.json", summary)
+            write_csv(
+                self.out / "trajectories.csv",
+                ["t_s", "uav", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps"],
+                self.trajectory,
+            )
         self.log.info("done: %d ticks in %.1f s", n_ticks, wall)
         self.bus.close()
         return 0
@@ -180,6 +187,17 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(data, indent=1, default=float))
+    os.replace(tmp, path)
+
+
+def write_csv(path: Path, header: list[str], rows: list[list[float]]) -> None:
+    """Write a CSV (exact float reprs) to a temporary name, then rename."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp")
+    with tmp.open("w") as fh:
+        fh.write(",".join(header) + "\n")
+        for r in rows:
+            fh.write(",".join(repr(v) for v in r) + "\n")
     os.replace(tmp, path)
 
 

@@ -126,6 +126,7 @@ class RunMetrics:
             first = self.first_served(l)
             since = [s for t, s in zip(self.times, col, strict=True) if first is not None and t >= first]
             targets.append({
+                "served_timeline": "".join("1" if x else "0" for x in col),
                 "served_fraction": float(np.mean(col)) if col else 0.0,
                 "first_served_t": first,
                 "served_fraction_since_first": float(np.mean(since)) if since else 0.0,

@@ -130,6 +130,11 @@ class WorldSim:
             final=final,
         )
 
+    def trajectory_rows(self, k: int, live: list[int]) -> list[list[float]]:
+        """Rows (t, uav, x, y, z, vx, vy, vz) of the live UAVs at tick k."""
+        t_s = k * self.scn.clock.tick_s
+        return [[t_s, float(u), *self.uavs[u].pos.tolist(), *self.uavs[u].vel.tolist()] for u in live]
+
     def record(self, k: int, live: list[int], measured: dict[str, float]) -> None:
         """Metrics at tick k: service of each target under the topology in force, clearances, separations."""
         t_s = k * self.scn.clock.tick_s

@@ -1,0 +1,114 @@
+"""Process tests: the real router, world, ground station and agents over Zenoh on 127.0.0.1."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+from pathlib import Path
+
+import pytest
+from system_util import SystemRun
+
+from uavrelay import keys
+from uavrelay.launcher import run as launch_run
+from uavrelay.messages import Event, Tick, TopologyMsg
+
+pytestmark = pytest.mark.slow
+TIMING_KEYS = ("wall_s", "solve_ms", "step_ms_p50")
+
+
+def _summary(out: Path) -> dict:
+    return json.loads((out / "summary.json").read_text())
+
+
+def test_lockstep_runs_are_identical(tmp_path: Path) -> None:
+    runs = []
+    for name in ("a", "b"):
+        out = tmp_path / name
+        assert (
+            launch_run(Path("scenarios/paper_scenario1.toml"), out, "lockstep", None, 130.0, quiet=True) == 0
+        )
+        s = _summary(out)
+        runs.append(
+            ({k: v for k, v in s.items() if k not in TIMING_KEYS}, (out / "trajectories.csv").read_text())
+        )
+    assert runs[0][1] == runs[1][1], "trajectories differ"
+    assert runs[0][0] == runs[1][0], "summaries differ"
+    s = runs[0][0]
+    lost = [e for e in s["events"] if e["kind"] == "uav_lost"]
+    assert lost and lost[0]["uav"] == 4 and lost[0]["t"] == 120.0
+    assert lost[0]["detected_t"] == 120.0 and lost[0]["reconfigured_t"] == 120.0  # within one tick
+    assert s["hard_violations"] == {
+        "speed_mps": pytest.approx(0, abs=1e-6),
+        "accel_mps2": pytest.approx(0, abs=1e-6),
+    }
+
+
+def test_kill_9_of_an_agent_in_realtime(tmp_path: Path) -> None:
+    with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=60.0) as sr:
+        sr.obs.wait_for(
+            lambda m: isinstance(m, Tick) and m.t_s >= 20.0 and 2 in m.live, 60.0, "tick 20 with UAV 2"
+        )
+        t_kill = time.monotonic()
+        os.killpg(sr.launch.procs["uav2"].popen.pid, signal.SIGKILL)
+        sr.launch.procs["uav2"].killed_on_purpose = True
+        t_det, _ = sr.obs.wait_for(
+            lambda m: isinstance(m, Event) and m.kind == "uav_lost_detected" and m.uav == 2,
+            10.0,
+            "detection of UAV 2's loss",
+        )
+        assert t_det - t_kill <= 2.0
+        sr.obs.wait_for(
+            lambda m: isinstance(m, TopologyMsg) and 2 not in m.uavs and "lost" in m.reason,
+            10.0,
+            "a topology without UAV 2",
+        )
+        assert sr.wait_exit("world", 60.0) == 0
+        for name in ("ground_station", "uav1", "uav3", "uav4"):
+            assert sr.wait_exit(name, 20.0) == 0, name
+    s = _summary(tmp_path)
+    assert any(e["kind"] == "uav_lost" and e["uav"] == 2 for e in s["events"])
+
+
+def test_sigstop_of_an_agent_is_declared_lost_by_the_lease(tmp_path: Path) -> None:
+    with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=40.0) as sr:
+        sr.obs.wait_for(
+            lambda m: isinstance(m, Tick) and m.t_s >= 12.0 and 3 in m.live, 60.0, "tick 12 with UAV 3"
+        )
+        pid = sr.launch.procs["uav3"].popen.pid
+        t_stop = time.monotonic()
+        os.killpg(pid, signal.SIGSTOP)
+        sr.launch.procs["uav3"].killed_on_purpose = True
+        try:
+            t_det, _ = sr.obs.wait_for(
+                lambda m: isinstance(m, Event) and m.kind == "uav_lost_detected" and m.uav == 3,
+                10.0,
+                "UAV 3 declared lost",
+            )
+            assert t_det - t_stop <= 3.0  # lease 1 s (+ one realtime tick to notice)
+        finally:
+            os.killpg(pid, signal.SIGKILL)
+        assert sr.wait_exit("world", 60.0) == 0
+
+
+def test_garbage_on_every_key_crashes_nothing(tmp_path: Path) -> None:
+    with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=30.0) as sr:
+        sr.obs.wait_for(lambda m: isinstance(m, Tick) and m.t_s >= 4.0, 60.0, "tick 4")
+        run = sr.launch.run_id
+        targets = [
+            keys.tick(run),
+            keys.event(run),
+            keys.topology(run),
+            keys.gs_ack(run),
+            *(keys.state(run, u) for u in range(1, 5)),
+        ]
+        assert sr.bus is not None
+        for key in targets:
+            for junk in (b"", b"\xff\x00garbage", b"\x93\x01\x02\x03", b'{"v": 1}', bytes(range(256))):
+                sr.bus.session.put(key, junk)
+        assert sr.wait_exit("world", 60.0) == 0
+        for name in ("ground_station", "uav1", "uav2", "uav3", "uav4"):
+            assert sr.wait_exit(name, 20.0) == 0, name
+    assert _summary(tmp_path)["dropped_messages"] > 0
