@@ -184,7 +184,7 @@ class WorldSim:
         return {
             "scenario": self.scn.name,
             "mode": mode,
-            "duration_s": self.metrics.times[-1] + self.scn.clock.tick_s if self.metrics.times else 0.0,
+            "duration_s": duration_s,
             "wall_s": wall_s,
             "targets": dict(zip(names, m.pop("targets"), strict=True)),
             **m,

@@ -1,0 +1,50 @@
+"""`uavrelay bench run`: paper scenario 1 as processes, lockstep wall time and realtime ×5 missed ticks."""
+
+from __future__ import annotations
+
+import json
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from uavrelay.bench.common import summary
+from uavrelay.launcher import run as launch_run
+
+SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "paper_scenario1.toml"
+
+
+def _one(mode: str, speed: float | None, duration: float | None) -> dict[str, Any]:
+    """Run the scenario once as processes; its summary.json."""
+    with tempfile.TemporaryDirectory(prefix="uavrelay-bench-") as d:
+        out = Path(d) / "run"
+        if launch_run(SCENARIO, out, mode, speed, duration, quiet=True) != 0:
+            raise RuntimeError(f"the {mode} run failed (logs were in {out / 'logs'})")
+        return dict(json.loads((out / "summary.json").read_text()))
+
+
+def run(runs: int = 3, quick: bool = False) -> list[dict[str, Any]]:
+    """Lockstep wall seconds over `runs` runs; realtime ×5 missed reports (one run)."""
+    duration = 30.0 if quick else None
+    lock = [_one("lockstep", None, duration) for _ in range(1 if quick else max(1, min(runs, 3)))]
+    out = [
+        summary(
+            "paper_scenario1/lockstep",
+            "wall_s",
+            "s",
+            [s["wall_s"] for s in lock],
+            simulated_s=lock[0]["duration_s"],
+            process_startup_excluded=True,
+        )
+    ]
+    rt = _one("realtime", 5.0, duration)
+    out.append(
+        summary(
+            "paper_scenario1/realtime x5",
+            "missed_ticks",
+            "ticks",
+            [rt["missed_reports"]],
+            simulated_s=rt["duration_s"],
+            wall_s=rt["wall_s"],
+        )
+    )
+    return out
