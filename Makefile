@@ -21,13 +21,11 @@ setup: $(STAMP)  ## create .venv and install the project (idempotent)
 test: $(STAMP)  ## run the test suite
 	$(PY) -m pytest -q
 
-run: $(STAMP)  ## run paper scenario 1 as local processes
-	@echo "make run: the launcher of the distributed system (agents, world, ground station) is not built yet;" >&2
-	@echo "          today: uavrelay pathloss / uavrelay bench propagation (see README, Status)" >&2
-	@exit 1
+run: $(STAMP)  ## run paper scenario 1 as local processes (runs/<name>-<time>/)
+	$(VENV)/bin/uavrelay run $(SCENARIO)
 
-bench: $(STAMP)  ## run the benchmarks (JSON on stdout)
-	$(VENV)/bin/uavrelay bench propagation --json
+bench: $(STAMP)  ## run every benchmark (JSON lines on stdout)
+	@for b in propagation mpc topology run; do $(VENV)/bin/uavrelay bench $$b --json; done
 
 lint: $(STAMP)  ## ruff + mypy
 	$(VENV)/bin/ruff check .
