@@ -23,20 +23,48 @@ from uavrelay.scenario import Scenario
 IDLE_TIMEOUT_S = 600.0
 
 
+def kept_links(topo: TopologyMsg, uav: int, paths: str) -> tuple[bool, list[tuple[int, bool]], int | None]:
+    """(talks to the base, [(peer, this UAV transmits)], target index) of a UAV under the topology.
+
+    paths="all": every path of Ψ (the paper); "best": only each target's path with the largest flow.
+    """
+    chosen: list[list] = []
+    if paths == "best":
+        best: dict[int, list] = {}
+        for entry in topo.paths:
+            if int(entry[0]) not in best or float(entry[2]) > float(best[int(entry[0])][2]):
+                best[int(entry[0])] = entry
+        chosen = list(best.values())
+    else:
+        chosen = list(topo.paths)
+    base, peers, target = False, [], None
+    for entry in chosen:
+        l, chain = int(entry[0]), [int(u) for u in entry[1]]
+        if uav not in chain:
+            continue
+        i = chain.index(uav)
+        base |= i == 0
+        if i > 0:
+            peers.append((chain[i - 1], False))
+        if i < len(chain) - 1:
+            peers.append((chain[i + 1], True))
+        else:
+            target = l
+    return base, peers, target
+
+
 def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick: Tick) -> list[LinkGoal]:
-    """The links this UAV keeps under the topology (φ, Ψ, ξ), peers at their positions in the tick."""
+    """The links this UAV keeps under the topology's paths, peers at their positions in the tick."""
     if topo is None or uav not in topo.uavs:
         return []
+    base, peers, target = kept_links(topo, uav, scn.mpc.paths)
     goals: list[LinkGoal] = []
-    if uav in topo.base_uavs:
+    if base:
         goals.append(
             LinkGoal("base", 0, np.asarray(scn.base.pos_enu_m, float), scn.base.max_loss_db, uav_is_tx=False)
         )
     seen: set[int] = set()
-    for i, j, _l in topo.edges:
-        if uav not in (i, j):
-            continue
-        peer = j if uav == i else i
+    for peer, tx in peers:
         st = tick.state_of(peer)
         if st is None or peer in seen:
             continue
@@ -48,12 +76,15 @@ def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick:
                 np.asarray(st.pos_enu_m),
                 scn.links.uav_max_loss_db,
                 scn.links.uav_min_loss_db,
-                uav_is_tx=uav == i,
+                uav_is_tx=tx,
             )
         )
-    l = topo.target_of.get(str(uav))
-    if l is not None and 0 <= l < len(tick.targets_enu_m):
-        goals.append(LinkGoal("target", l, np.asarray(tick.targets_enu_m[l]), scn.targets[l].max_loss_db))
+    if target is not None and 0 <= target < len(tick.targets_enu_m):
+        goals.append(
+            LinkGoal(
+                "target", target, np.asarray(tick.targets_enu_m[target]), scn.targets[target].max_loss_db
+            )
+        )
     return goals
 
 
