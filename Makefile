@@ -5,7 +5,7 @@ PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 SCENARIO ?= scenarios/paper_scenario1.toml
 
-.PHONY: help setup test run bench lint golden clean
+.PHONY: help setup test run view bench lint golden clean
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-8s %s\n", $$1, $$2}'
@@ -23,6 +23,11 @@ test: $(STAMP)  ## run the test suite
 
 run: $(STAMP)  ## run paper scenario 1 as local processes (runs/<name>-<time>/)
 	$(VENV)/bin/uavrelay run $(SCENARIO)
+
+view: $(STAMP)  ## open the newest run's recording (runs/*/recording.rrd) in the Rerun viewer
+	@last=$$(ls -td runs/*/ 2>/dev/null | head -n 1); \
+	if [ -z "$$last" ]; then echo "no run in runs/: make run first" >&2; exit 1; fi; \
+	$(VENV)/bin/uavrelay view "$$last"
 
 bench: $(STAMP)  ## run every benchmark (JSON lines on stdout)
 	@for b in propagation mpc topology run; do $(VENV)/bin/uavrelay bench $$b --json; done

@@ -62,6 +62,7 @@ class GroundStation:
         self.members: set[int] = set()
         self.last_t = -np.inf
         self.beyond: set[str] = set()  # links of the paths beyond their limit at the previous tick
+        self.resumed = False  # restarted from a topology found on the bus: re-plan at the first tick
         self.limits = HopLimits(
             scn.base.max_loss_db, scn.links.uav_max_loss_db, tuple(t.max_loss_db for t in scn.targets)
         )
@@ -70,6 +71,7 @@ class GroundStation:
         """Carry on from a topology found on the bus (after a restart)."""
         if msg.version > self.version:
             self.version, self.msg, self.members, self.last_t = msg.version, msg, set(msg.uavs), msg.t_s
+            self.resumed = True
 
     def _node_pos(self, tick: Tick, node: str) -> np.ndarray | None:
         """Position of a node ('base', 'uav<i>', 'target<l>') as the system knows it at the tick."""
@@ -122,6 +124,9 @@ class GroundStation:
         dec = Decision(None)
         if self.version == 0:
             reasons.append("initial")
+        if self.resumed:
+            reasons.append("restart")
+            self.resumed = False
         lost = sorted(self.members - live)
         joined = sorted(live - self.members) if self.version > 0 else []
         if lost:

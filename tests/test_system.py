@@ -112,3 +112,21 @@ def test_garbage_on_every_key_crashes_nothing(tmp_path: Path) -> None:
         for name in ("ground_station", "uav1", "uav2", "uav3", "uav4"):
             assert sr.wait_exit(name, 20.0) == 0, name
     assert _summary(tmp_path)["dropped_messages"] > 0
+
+
+def test_a_restarted_ground_station_carries_on_from_the_bus(tmp_path: Path) -> None:
+    with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=60.0) as sr:
+        _, first = sr.obs.wait_for(lambda m: isinstance(m, TopologyMsg), 60.0, "the first topology")
+        sr.obs.wait_for(lambda m: isinstance(m, Tick) and m.t_s >= 10.0, 60.0, "tick 10")
+        os.killpg(sr.launch.procs["ground_station"].popen.pid, signal.SIGKILL)
+        sr.launch.procs["ground_station"].popen.wait(timeout=10)
+        sr.launch.spawn("ground_station", "ground_station", *sr.launch.common())
+        # the new one asks the agents for the topology they hold and goes on from its version
+        _, nxt = sr.obs.wait_for(
+            lambda m: isinstance(m, TopologyMsg) and m.t_s > 10.0,
+            60.0,
+            "a topology from the restarted ground station",
+        )
+        assert isinstance(first, TopologyMsg) and isinstance(nxt, TopologyMsg)
+        assert nxt.version > first.version
+        assert sr.wait_exit("world", 60.0) == 0

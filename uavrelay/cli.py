@@ -3,7 +3,12 @@
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
+import subprocess
+import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from uavrelay import launcher, pathloss_cli
 from uavrelay.bench import cli as bench_cli
@@ -22,7 +27,24 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks, JSON on stdout (DESIGN.md §10)")
     bench_cli.add_arguments(b)
     b.set_defaults(func=bench_cli.main)
+    v = sub.add_parser("view", help="open a run's recording.rrd in the Rerun viewer")
+    v.add_argument("run_dir", type=Path, help="run directory (holds recording.rrd)")
+    v.set_defaults(func=view)
     return parser
+
+
+def view(args: argparse.Namespace) -> int:
+    """Open DIR/recording.rrd in the viewer shipped with rerun-sdk; returns its exit status."""
+    rrd = args.run_dir / "recording.rrd" if args.run_dir.is_dir() else args.run_dir
+    if not rrd.is_file():
+        print(f"uavrelay view: error: {rrd} does not exist", file=sys.stderr)
+        return 2
+    exe = Path(sys.executable).parent / "rerun"
+    cmd = [str(exe)] if exe.is_file() and os.access(exe, os.X_OK) else None
+    if cmd is None:
+        found = shutil.which("rerun")
+        cmd = [found] if found else [sys.executable, "-m", "rerun"]
+    return subprocess.call([*cmd, str(rrd)])
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -70,6 +70,11 @@ def gs_alive(run: str) -> str:
     return f"{_run(run)}/alive/gs"
 
 
+def recorder_alive(run: str) -> str:
+    """The recorder's liveliness token (the world waits for it with --wait-recorder)."""
+    return f"{_run(run)}/alive/recorder"
+
+
 def everything(run: str) -> str:
     """Every key of a run (recorder, garbage tests)."""
     return f"{_run(run)}/**"

@@ -2,7 +2,8 @@
 
 It shows progress, SIGKILLs the agent of a "lost" event at its time and starts a joining agent at
 its time, stops everything at the end or on Ctrl-C, and exits non-zero naming any process that died
-unexpectedly. Each process logs to ``DIR/logs/<name>.log``.
+unexpectedly. Each process logs to ``DIR/logs/<name>.log``. A recorder (``uavrelay.recorder``) turns
+the bus into ``DIR/recording.rrd``; the world waits for it; ``DIR/figures/`` is drawn at the end.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from pathlib import Path
 
 from uavrelay import keys
 from uavrelay.bus import Bus, BusConfig
+from uavrelay.figures import make_figures
 from uavrelay.messages import Event, Tick
 from uavrelay.scenario import Scenario, load_scenario
 
@@ -151,7 +153,9 @@ def run(
             str(launch.speed),
             "--duration",
             str(launch.duration),
+            "--wait-recorder",
         ]
+        launch.spawn("recorder", "uavrelay.recorder", *launch.common(), "--out", str(out))
         launch.spawn("world", "world", *launch.common(), *world_flags)
         launch.spawn("ground_station", "ground_station", *launch.common())
         for u in scn.uavs:
@@ -183,6 +187,8 @@ def run(
                 last_print = t_s
                 print(f"  t={t_s:6.1f} s / {launch.duration:.0f} s", flush=True)
         status = finish(launch)
+        if status == 0:
+            make_figures(out, scenario)
     except KeyboardInterrupt:
         print("interrupted: stopping", file=sys.stderr)
         status = 130
@@ -191,7 +197,7 @@ def run(
             bus.close()
         stop_all(launch)
     if status == 0 and not quiet:
-        print(f"run finished: {out / 'summary.json'}")
+        print(f"run finished: {out / 'summary.json'}, {out / 'recording.rrd'}, {out / 'figures'}/")
     return status
 
 

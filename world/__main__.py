@@ -42,6 +42,8 @@ class WorldShell:
         self.acks: set[int] = set()
         self.alive: set[int] = set()
         self.gs_alive = False
+        self.wait_recorder = bool(getattr(args, "wait_recorder", False))
+        self.recorder_alive = False
         self.gs_drops = 0
         run = self.cfg.run
         self.bus.subscribe(keys.states(run), UavReport, self._on_report)
@@ -50,6 +52,8 @@ class WorldShell:
         self.bus.subscribe(keys.event(run), Event, self._on_event)
         self.bus.watch_alive(keys.alive_all(run), self._on_alive)
         self.bus.watch_alive(keys.gs_alive(run), self._on_gs_alive)
+        if self.wait_recorder:
+            self.bus.watch_alive(keys.recorder_alive(run), self._on_recorder_alive)
         self.events: list[dict[str, Any]] = []
         self.trajectory: list[list[float]] = []
 
@@ -91,6 +95,11 @@ class WorldShell:
     def _on_gs_alive(self, _key: str, alive: bool) -> None:
         with self.cv:
             self.gs_alive = alive
+            self.cv.notify_all()
+
+    def _on_recorder_alive(self, _key: str, alive: bool) -> None:
+        with self.cv:
+            self.recorder_alive = alive
             self.cv.notify_all()
 
     # --- the clock ---
@@ -135,6 +144,8 @@ class WorldShell:
         ts = self.scn.clock.tick_s
         n_ticks = round(self.duration / ts)
         self._wait(lambda: self.gs_alive, START_WAIT_S)
+        if self.wait_recorder and not self._wait(lambda: self.recorder_alive, START_WAIT_S):
+            self.log.warning("no recorder after %.0f s: ticking without it", START_WAIT_S)
         wall0 = time.monotonic()
         for k in range(n_ticks + 1):
             final = k == n_ticks
@@ -210,6 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--mode", choices=("lockstep", "realtime"), default=None)
     p.add_argument("--speed", type=float, default=None, help="realtime speed-up")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds")
+    p.add_argument(
+        "--wait-recorder", action="store_true", help="wait for the recorder's token before ticking"
+    )
     return WorldShell(p.parse_args(argv)).run()
 
 
