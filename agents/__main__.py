@@ -17,7 +17,7 @@ from agents.problem import LinkGoal, UavState
 from uavrelay import keys
 from uavrelay.bus import Bus, add_bus_flags, bus_config
 from uavrelay.messages import Tick, TopologyMsg, UavReport
-from uavrelay.runtime import add_scenario_flag, build_world, load_or_exit, setup_logging
+from uavrelay.runtime import add_scenario_flag, build_world, iter_ticks, load_or_exit, setup_logging
 from uavrelay.scenario import Scenario
 
 IDLE_TIMEOUT_S = 600.0
@@ -124,46 +124,43 @@ def main(argv: list[str] | None = None) -> int:
     bus.token(keys.alive(cfg.run, args.uav))
     log.info("up")
     prev: MpcResult | None = None
-    while True:
-        try:
-            tick = ticks.get(timeout=IDLE_TIMEOUT_S)
-        except queue.Empty:
-            log.error("no tick for %.0f s: giving up", IDLE_TIMEOUT_S)
-            bus.close()
-            return 1
-        if tick.final:
-            break
-        if args.uav not in tick.live:
-            continue
-        own = tick.state_of(args.uav)
-        assert own is not None
-        topo = latest.get("t")
-        goals = goals_from_topology(scn, args.uav, topo, tick)
-        res = planner.step(UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev)
-        prev = res
-        v = res.v_apply_mps
-        pos = np.asarray(own.pos_enu_m) + scn.clock.tick_s * v
-        bus.publish(
-            keys.state(cfg.run, args.uav),
-            UavReport(
-                uav=args.uav,
-                k=tick.k,
-                t_s=tick.t_s + scn.clock.tick_s,
-                pos_enu_m=pos.tolist(),
-                vel_mps=v.tolist(),
-                plan_enu_m=res.positions_enu_m.tolist(),
-                status=res.status,
-                cost=float(res.cost) if np.isfinite(res.cost) else -1.0,
-                slacks=res.slacks,
-                solve_ms=res.solve_ms,
-                step_ms=res.timings_ms.get("total", 0.0),
-                topology_version=topo.version if topo else 0,
-                message=res.message,
-                drops=bus.drops.total,
-            ),
-        )
-        if res.status != "solved":
-            log.warning("t=%.0f %s: %s", tick.t_s, res.status, res.message)
+    try:
+        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S):
+            if args.uav not in tick.live:
+                continue
+            own = tick.state_of(args.uav)
+            assert own is not None
+            topo = latest.get("t")
+            goals = goals_from_topology(scn, args.uav, topo, tick)
+            res = planner.step(UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev)
+            prev = res
+            v = res.v_apply_mps
+            pos = np.asarray(own.pos_enu_m) + scn.clock.tick_s * v
+            bus.publish(
+                keys.state(cfg.run, args.uav),
+                UavReport(
+                    uav=args.uav,
+                    k=tick.k,
+                    t_s=tick.t_s + scn.clock.tick_s,
+                    pos_enu_m=pos.tolist(),
+                    vel_mps=v.tolist(),
+                    plan_enu_m=res.positions_enu_m.tolist(),
+                    status=res.status,
+                    cost=float(res.cost) if np.isfinite(res.cost) else -1.0,
+                    slacks=res.slacks,
+                    solve_ms=res.solve_ms,
+                    step_ms=res.timings_ms.get("total", 0.0),
+                    topology_version=topo.version if topo else 0,
+                    message=res.message,
+                    drops=bus.drops.total,
+                ),
+            )
+            if res.status != "solved":
+                log.warning("t=%.0f %s: %s", tick.t_s, res.status, res.message)
+    except TimeoutError as exc:
+        log.error("%s: giving up", exc)
+        bus.close()
+        return 1
     log.info("final tick: bye")
     bus.close()
     return 0

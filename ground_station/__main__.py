@@ -18,7 +18,7 @@ from ground_station.service import GroundStation
 from uavrelay import keys
 from uavrelay.bus import Bus, add_bus_flags, bus_config
 from uavrelay.messages import Event, GsAck, MessageError, Tick, TopologyMsg, decode
-from uavrelay.runtime import add_scenario_flag, build_world, load_or_exit, setup_logging
+from uavrelay.runtime import add_scenario_flag, build_world, iter_ticks, load_or_exit, setup_logging
 
 IDLE_TIMEOUT_S = 600.0
 
@@ -58,32 +58,29 @@ def main(argv: list[str] | None = None) -> int:
         gs.resume(msg)
     bus.token(keys.gs_alive(cfg.run))
     log.info("up (topology version %d)", gs.version)
-    while True:
-        try:
-            tick = ticks.get(timeout=IDLE_TIMEOUT_S)
-        except queue.Empty:
-            log.error("no tick for %.0f s: giving up", IDLE_TIMEOUT_S)
-            bus.close()
-            return 1
-        if tick.final:
-            break
-        with lock:
-            seen_gone = set(gone)
-            gone.clear()
-        decision = gs.on_tick(tick, seen_gone)
-        for kind, uav in decision.detections:
-            bus.publish(keys.event(cfg.run), Event(kind=kind, t_s=tick.t_s, uav=uav))
-        if decision.topology is not None:
-            bus.publish(keys.topology(cfg.run), decision.topology)
-            served = [int(np.round(x)) for x in decision.topology.unserved]
-            log.info(
-                "t=%.0f s topology v%d (%s) unserved=%s",
-                tick.t_s,
-                decision.topology.version,
-                decision.topology.reason,
-                served,
-            )
-        bus.publish(keys.gs_ack(cfg.run), GsAck(k=tick.k, version=gs.version, drops=bus.drops.total))
+    try:
+        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S):
+            with lock:
+                seen_gone = set(gone)
+                gone.clear()
+            decision = gs.on_tick(tick, seen_gone)
+            for kind, uav in decision.detections:
+                bus.publish(keys.event(cfg.run), Event(kind=kind, t_s=tick.t_s, uav=uav))
+            if decision.topology is not None:
+                bus.publish(keys.topology(cfg.run), decision.topology)
+                served = [int(np.round(x)) for x in decision.topology.unserved]
+                log.info(
+                    "t=%.0f s topology v%d (%s) unserved=%s",
+                    tick.t_s,
+                    decision.topology.version,
+                    decision.topology.reason,
+                    served,
+                )
+            bus.publish(keys.gs_ack(cfg.run), GsAck(k=tick.k, version=gs.version, drops=bus.drops.total))
+    except TimeoutError as exc:
+        log.error("%s: giving up", exc)
+        bus.close()
+        return 1
     log.info("final tick: bye")
     bus.close()
     return 0

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import logging
+import queue
 import sys
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -14,6 +16,7 @@ from splat.geo import EnuFrame
 from splat.pathloss import ItmModel
 from splat.synthetic import synthetic_terrain
 from splat.terrain import SiteTerrain
+from uavrelay.messages import Tick
 from uavrelay.scenario import Scenario, load_scenario
 
 
@@ -58,6 +61,18 @@ def setup_logging(name: str, verbose: bool = False) -> logging.Logger:
         format=f"%(asctime)s {name} %(levelname)s %(message)s",
     )
     return logging.getLogger(name)
+
+
+def iter_ticks(ticks: queue.Queue[Tick], timeout_s: float) -> Iterator[Tick]:
+    """The world's ticks from a queue until the final one; TimeoutError after timeout_s without a tick."""
+    while True:
+        try:
+            tick = ticks.get(timeout=timeout_s)
+        except queue.Empty:
+            raise TimeoutError(f"no tick for {timeout_s:.0f} s") from None
+        if tick.final:
+            return
+        yield tick
 
 
 def node(name: Any) -> str:
