@@ -47,7 +47,7 @@ def main(argv: list[str] | None = None) -> int:
 
     bus.subscribe(keys.tick(cfg.run), Tick, lambda t, _k: ticks.put(t))
     bus.watch_alive(keys.alive_all(cfg.run), on_alive)
-    for reply in bus.session.get(keys.topology_store(cfg.run, "*"), timeout=2.0):  # rebuild from the bus
+    for reply in bus.session.get(keys.topology_store(cfg.run, "*"), timeout=5.0):  # rebuild from the bus
         if reply.ok is None:
             continue
         try:

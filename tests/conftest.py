@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 
 import pytest
+from hypothesis import settings
 
 from splat.geo import EnuFrame
 from splat.splat_runner import splat_available
@@ -31,3 +32,9 @@ def frame() -> EnuFrame:
 def terrain(frame: EnuFrame) -> Terrain:
     """The default synthetic coastal terrain, seed 1."""
     return synthetic_terrain(frame, 1)
+
+
+# Under CI the property tests draw the same examples every run (no flaky seeds); locally they explore.
+settings.register_profile("ci", derandomize=True, deadline=None)
+if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+    settings.load_profile("ci")

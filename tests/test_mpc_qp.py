@@ -92,9 +92,9 @@ def test_qp_meets_hard_limits_and_slacked_constraints(seed: int, link_kinds: lis
     v_prev = rng.uniform(-1, 1, 3) * LIMITS.v_bounds()
     terrain = Plane(np.append(rng.uniform(-0.2, 0.2, 2), rng.uniform(0, 500)), True, 1, 0.0, 0.0)
     planes = [
-        (
+        (  # the lower planes start at ≥ 115 dB so the 85 dB bound (slack ≤ 20) stays reachable
             _plane(rng, rng.uniform(60, 140), pos),
-            _plane(rng, rng.uniform(70, 140), pos) if g.kind == "uav" else None,
+            _plane(rng, rng.uniform(115, 140), pos) if g.kind == "uav" else None,
         )
         for g in goals
     ]
