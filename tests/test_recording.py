@@ -12,6 +12,7 @@ import rerun.chunk as rrc
 
 from uavrelay import launcher
 from uavrelay.figures import DPI, FIG_SIZE_IN
+from uavrelay.recorder import TRAIL_EVERY
 
 SCENARIO = Path("scenarios/paper_scenario1.toml")
 FIGURES = ("trajectories", "heights", "speeds", "reconfigurations")
@@ -68,8 +69,11 @@ def test_recording_has_every_entity_over_the_whole_run(runs: tuple[Path, Path]) 
         assert set(all_ticks) <= times.get(name, set()), name
     assert "gs/topology/reason" in times and "gs/topology/graph" in times
     for u, ts in live.items():
-        for q in ("position", "trail", "height", "speed"):
+        for q in ("position", "height", "speed"):
             assert set(ts) <= times.get(f"world/uav/{u}/{q}", set()), (u, q)
+        # the whole trail is re-logged every TRAIL_EVERY ticks and at the end
+        trail = times.get(f"world/uav/{u}/trail", set())
+        assert {ts[0], ts[-1]} <= trail and set(ts[::TRAIL_EVERY]) <= trail, (u, sorted(trail))
         assert set(ts) <= times.get(f"world/loss/base/uav{u}", set()), u
         for l in (0, 1):
             assert set(ts) <= times.get(f"world/loss/target{l}/uav{u}", set()), (u, l)

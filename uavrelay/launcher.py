@@ -117,8 +117,9 @@ def run(
     speed: float | None,
     duration: float | None,
     quiet: bool = False,
+    recording: bool = True,
 ) -> int:
-    """Run a scenario as local processes; returns the exit status."""
+    """Run a scenario as local processes (with the recorder unless recording=False); the exit status."""
     scn = load_scenario(scenario)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = out or Path("runs") / f"{scn.name}-{stamp}"
@@ -153,9 +154,10 @@ def run(
             str(launch.speed),
             "--duration",
             str(launch.duration),
-            "--wait-recorder",
         ]
-        launch.spawn("recorder", "uavrelay.recorder", *launch.common(), "--out", str(out))
+        if recording:
+            world_flags.append("--wait-recorder")
+            launch.spawn("recorder", "uavrelay.recorder", *launch.common(), "--out", str(out))
         launch.spawn("world", "world", *launch.common(), *world_flags)
         launch.spawn("ground_station", "ground_station", *launch.common())
         for u in scn.uavs:
@@ -243,12 +245,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, default=None, help="realtime speed-up factor")
     p.add_argument("--duration", type=float, default=None, help="simulated seconds")
     p.add_argument("--quiet", action="store_true")
+    p.add_argument("--no-recording", action="store_true", help="no Rerun recording (and no figures from it)")
 
 
 def main(args: argparse.Namespace) -> int:
     """Entry of `uavrelay run`."""
     try:
-        return run(args.scenario, args.out, args.mode, args.speed, args.duration, args.quiet)
+        return run(
+            args.scenario, args.out, args.mode, args.speed, args.duration, args.quiet, not args.no_recording
+        )
     except ValueError as exc:
         print(f"uavrelay run: error: {exc}", file=sys.stderr)
         return 2

@@ -38,6 +38,9 @@ GREEN = (40, 200, 60, 255)
 RED = (230, 40, 40, 255)
 
 
+TRAIL_EVERY = 5  # ticks between re-logs of a UAV's whole trail
+
+
 def terrain_grid(
     world: World, step_m: float = TERRAIN_STEP_M
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.float64]]:
@@ -175,7 +178,8 @@ class Recorder:
             trail = self.trails.setdefault(u, [])
             trail.append(p)
             rec.log(f"world/uav/{u}/position", rr.Points3D([p], labels=[f"UAV {u}"], radii=40.0))
-            rec.log(f"world/uav/{u}/trail", rr.LineStrips3D([trail], radii=8.0))
+            if len(trail) % TRAIL_EVERY == 1 or t.final:  # the whole strip, every few ticks: O(T²/5) points
+                rec.log(f"world/uav/{u}/trail", rr.LineStrips3D([trail], radii=8.0))
             rec.log(f"world/uav/{u}/height", rr.Scalars(p[2]))
             rec.log(f"world/uav/{u}/speed", rr.Scalars(math.sqrt(sum(x * x for x in v))))
         for gone in list(self.trails):

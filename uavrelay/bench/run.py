@@ -13,11 +13,11 @@ from uavrelay.launcher import run as launch_run
 SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "paper_scenario1.toml"
 
 
-def _one(mode: str, speed: float | None, duration: float | None) -> dict[str, Any]:
+def _one(mode: str, speed: float | None, duration: float | None, recording: bool = True) -> dict[str, Any]:
     """Run the scenario once as processes; its summary.json."""
     with tempfile.TemporaryDirectory(prefix="uavrelay-bench-") as d:
         out = Path(d) / "run"
-        if launch_run(SCENARIO, out, mode, speed, duration, quiet=True) != 0:
+        if launch_run(SCENARIO, out, mode, speed, duration, quiet=True, recording=recording) != 0:
             raise RuntimeError(f"the {mode} run failed (logs were in {out / 'logs'})")
         return dict(json.loads((out / "summary.json").read_text()))
 
@@ -25,7 +25,12 @@ def _one(mode: str, speed: float | None, duration: float | None) -> dict[str, An
 def run(runs: int = 3, quick: bool = False) -> list[dict[str, Any]]:
     """Lockstep wall seconds over `runs` runs; realtime ×5 missed reports (one run)."""
     duration = 30.0 if quick else None
-    lock = [_one("lockstep", None, duration) for _ in range(1 if quick else max(1, min(runs, 3)))]
+    n = 1 if quick else max(1, min(runs, 3))
+    lock: list[dict[str, Any]] = []
+    bare: list[dict[str, Any]] = []
+    for _ in range(n):  # interleaved, so both see the same machine
+        lock.append(_one("lockstep", None, duration))
+        bare.append(_one("lockstep", None, duration, recording=False))
     out = [
         summary(
             "paper_scenario1/lockstep",
@@ -34,7 +39,14 @@ def run(runs: int = 3, quick: bool = False) -> list[dict[str, Any]]:
             [s["wall_s"] for s in lock],
             simulated_s=lock[0]["duration_s"],
             process_startup_excluded=True,
-        )
+        ),
+        summary("paper_scenario1/lockstep/no-recording", "wall_s", "s", [s["wall_s"] for s in bare]),
+        summary(
+            "recording overhead",
+            "ratio",
+            "x",
+            [a["wall_s"] / b["wall_s"] for a, b in zip(lock, bare, strict=True)],
+        ),
     ]
     rt = _one("realtime", 5.0, duration)
     out.append(
