@@ -122,8 +122,29 @@ class Recorder:
         self.stop = False
         self.final_seen = False
         self.ticks = 0
+        self.now = 0.0
+        self.series: dict[str, tuple[list[float], list[float]]] = {}
         self.limits = {"base": scn.base.max_loss_db, "uav": scn.links.uav_max_loss_db}
         self.target_limits = [t.max_loss_db for t in scn.targets]
+
+    def at(self, t_s: float) -> None:
+        """Set the simulation time of what is logged next."""
+        self.now = float(t_s)
+        self.rec.set_time(TIMELINE, duration=t_s)
+
+    def scalar(self, path: str, value: float) -> None:
+        """Buffer one time-series value at the current simulation time (sent as columns at the end)."""
+        ts, vs = self.series.setdefault(path, ([], []))
+        ts.append(self.now)
+        vs.append(float(value))
+
+    def flush_series(self) -> None:
+        """Send every buffered time series in one columnar call per entity."""
+        for path, (ts, vs) in self.series.items():
+            self.rec.send_columns(
+                path, indexes=[rr.TimeColumn(TIMELINE, duration=ts)], columns=rr.Scalars.columns(scalars=vs)
+            )
+        self.series.clear()
 
     def put(self, kind: str, msg: Message) -> None:
         """Queue a message (Zenoh callback threads)."""
@@ -161,14 +182,14 @@ class Recorder:
         elif kind == "topology" and isinstance(msg, TopologyMsg):
             self.on_topology(msg)
         elif kind == "event" and isinstance(msg, Event):
-            self.rec.set_time(TIMELINE, duration=msg.t_s)
+            self.at(msg.t_s)
             text = f"{msg.kind} uav {msg.uav}" + (f": {msg.detail}" if msg.detail else "")
             self.rec.log("world/event", rr.TextLog(text, level="WARN" if "lost" in msg.kind else "INFO"))
 
     def on_tick(self, t: Tick) -> None:
         """Positions, trails, heights, speeds, targets, links and path losses of one tick."""
         rec = self.rec
-        rec.set_time(TIMELINE, duration=t.t_s)
+        self.at(t.t_s)
         self.ticks += 1
         pos: dict[str, list[float]] = {"base": list(self.scn.base.pos_enu_m)}
         for key, s in t.states.items():
@@ -180,8 +201,8 @@ class Recorder:
             rec.log(f"world/uav/{u}/position", rr.Points3D([p], labels=[f"UAV {u}"], radii=40.0))
             if len(trail) % TRAIL_EVERY == 1 or t.final:  # the whole strip, every few ticks: O(T²/5) points
                 rec.log(f"world/uav/{u}/trail", rr.LineStrips3D([trail], radii=8.0))
-            rec.log(f"world/uav/{u}/height", rr.Scalars(p[2]))
-            rec.log(f"world/uav/{u}/speed", rr.Scalars(math.sqrt(sum(x * x for x in v))))
+            self.scalar(f"world/uav/{u}/height", p[2])
+            self.scalar(f"world/uav/{u}/speed", math.sqrt(sum(x * x for x in v)))
         for gone in list(self.trails):
             if str(gone) not in t.states:  # gone: clear its marker, keep its trail
                 rec.log(f"world/uav/{gone}/position", rr.Clear(recursive=False))
@@ -207,21 +228,20 @@ class Recorder:
 
     def log_losses(self, t: Tick) -> None:
         """Measured loss of every link (UAV–base, UAV–target l, UAV–UAV) and the limits."""
-        rec = self.rec
         for name, db in t.measured_db.items():
             a, _, b = name.partition("|")
             if a == "base" or b == "base":
                 uav = b if a == "base" else a
-                rec.log(f"world/loss/base/{uav}", rr.Scalars(db))
+                self.scalar(f"world/loss/base/{uav}", db)
             elif a.startswith("target") or b.startswith("target"):
                 tgt, uav = (a, b) if a.startswith("target") else (b, a)
-                rec.log(f"world/loss/{tgt}/{uav}", rr.Scalars(db))
+                self.scalar(f"world/loss/{tgt}/{uav}", db)
             else:
-                rec.log(f"world/loss/uav/{a}-{b}", rr.Scalars(db))
-        rec.log("world/loss/base/limit", rr.Scalars(self.limits["base"]))
-        rec.log("world/loss/uav/limit", rr.Scalars(self.limits["uav"]))
+                self.scalar(f"world/loss/uav/{a}-{b}", db)
+        self.scalar("world/loss/base/limit", self.limits["base"])
+        self.scalar("world/loss/uav/limit", self.limits["uav"])
         for l, lim in enumerate(self.target_limits):
-            rec.log(f"world/loss/target{l}/limit", rr.Scalars(lim))
+            self.scalar(f"world/loss/target{l}/limit", lim)
 
     def log_links(self, t: Tick, pos: dict[str, list[float]]) -> None:
         """The topology's active hops between the nodes, green within their limit and red beyond."""
@@ -247,15 +267,15 @@ class Recorder:
     def on_report(self, r: UavReport) -> None:
         """A UAV's MPC plan, cost, slacks and solve time."""
         rec = self.rec
-        rec.set_time(TIMELINE, duration=r.t_s)
+        self.at(r.t_s)
         if r.plan_enu_m:
             rec.log(
                 f"world/uav/{r.uav}/plan", rr.LineStrips3D([r.plan_enu_m], radii=6.0, colors=[(90, 160, 255)])
             )
-        rec.log(f"uav/{r.uav}/cost", rr.Scalars(r.cost))
-        rec.log(f"uav/{r.uav}/solve_ms", rr.Scalars(r.solve_ms))
+        self.scalar(f"uav/{r.uav}/cost", r.cost)
+        self.scalar(f"uav/{r.uav}/solve_ms", r.solve_ms)
         for name, val in r.slacks.items():
-            rec.log(f"uav/{r.uav}/slacks/{name}", rr.Scalars(float(val)))
+            self.scalar(f"uav/{r.uav}/slacks/{name}", float(val))
 
     def on_topology(self, m: TopologyMsg) -> None:
         """A new topology: the reason as a text log, the relay graph with its flows."""
@@ -263,7 +283,7 @@ class Recorder:
             return
         self.topology = m
         rec = self.rec
-        rec.set_time(TIMELINE, duration=m.t_s)
+        self.at(m.t_s)
         names = [tg.name for tg in self.scn.targets]
         paths = "; ".join(
             f"{names[int(p[0])] if int(p[0]) < len(names) else p[0]}: base→"
@@ -335,6 +355,7 @@ def main(argv: list[str] | None = None) -> int:
         bus.close()
         while not recorder.q.empty():  # what arrived before the session closed
             recorder.handle(*recorder.q.get_nowait())
+        recorder.flush_series()
         rec.flush(timeout_sec=30.0)
         rec.disconnect()
     log.info("done: %d ticks recorded", recorder.ticks)
