@@ -58,10 +58,17 @@ def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick:
     if topo is None or uav not in topo.uavs:
         return []
     base, peers, target = kept_links(topo, uav, scn.mpc.paths)
+    margin = scn.mpc.link_margin_db  # plan this far inside each limit, so that fading rarely breaks it
     goals: list[LinkGoal] = []
     if base:
         goals.append(
-            LinkGoal("base", 0, np.asarray(scn.base.pos_enu_m, float), scn.base.max_loss_db, uav_is_tx=False)
+            LinkGoal(
+                "base",
+                0,
+                np.asarray(scn.base.pos_enu_m, float),
+                scn.base.max_loss_db - margin,
+                uav_is_tx=False,
+            )
         )
     seen: set[int] = set()
     for peer, tx in peers:
@@ -74,7 +81,7 @@ def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick:
                 "uav",
                 peer,
                 np.asarray(st.pos_enu_m),
-                scn.links.uav_max_loss_db,
+                scn.links.uav_max_loss_db - margin,
                 scn.links.uav_min_loss_db,
                 uav_is_tx=tx,
             )
@@ -82,7 +89,10 @@ def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick:
     if target is not None and 0 <= target < len(tick.targets_enu_m):
         goals.append(
             LinkGoal(
-                "target", target, np.asarray(tick.targets_enu_m[target]), scn.targets[target].max_loss_db
+                "target",
+                target,
+                np.asarray(tick.targets_enu_m[target]),
+                scn.targets[target].max_loss_db - margin,
             )
         )
     return goals

@@ -29,7 +29,7 @@ def read_trajectories(path: Path) -> dict[int, np.ndarray]:
 
 
 def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
-    """Write DIR/figures/{trajectories,heights,speeds,reconfigurations}.png; returns the paths written."""
+    """Write DIR/figures/{trajectories,heights,speeds,reconfigurations,costs,losses}.png; returns them."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -140,7 +140,62 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
     fig.suptitle(f"{scn.name}: relay paths at each reconfiguration")
     fig.tight_layout()
     save(fig, "reconfigurations")
+
+    costs = _read_rows(run_dir / "costs.csv")
+    fig, ax = plt.subplots(figsize=FIG_SIZE_IN, dpi=DPI)
+    for u in sorted({int(r["uav"]) for r in costs}):
+        rows_u = [r for r in costs if int(r["uav"]) == u and float(r["cost"]) >= 0]
+        ax.plot(
+            [float(r["t_s"]) for r in rows_u], [max(float(r["cost"]), 1e-6) for r in rows_u], label=f"UAV {u}"
+        )
+    ax.set_yscale("log")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("local MPC cost J_i (27)")
+    ax.set_title(f"{scn.name}: local MPC costs")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    save(fig, "costs")
+
+    losses = _read_rows(run_dir / "losses.csv")
+    panels = [("UAV–base", "base", scn.base.max_loss_db)]
+    panels += [(f"UAV–{t.name}", f"target{l}", t.max_loss_db) for l, t in enumerate(scn.targets)]
+    panels.append(("UAV–UAV", "uav", scn.links.uav_max_loss_db))
+    fig, axes = plt.subplots(2, 2, figsize=FIG_SIZE_IN, dpi=DPI, squeeze=False)
+    for ax, (title, kind, limit) in zip(axes.ravel(), panels[:4], strict=False):
+        series: dict[str, tuple[list[float], list[float]]] = {}
+        for r in losses:
+            end_a, _, end_b = r["link"].partition("|")
+            if kind == "uav":
+                if not (end_a.startswith("uav") and end_b.startswith("uav")):
+                    continue
+            elif kind not in (end_a, end_b):
+                continue
+            ts, vs = series.setdefault(r["link"], ([], []))
+            ts.append(float(r["t_s"]))
+            vs.append(float(r["loss_db"]))
+        for name, (ts, vs) in sorted(series.items()):
+            ax.plot(ts, vs, lw=1, label=name.replace(f"|{kind}", "").replace(f"{kind}|", ""))
+        ax.axhline(limit, color="k", ls="--", lw=1)
+        if kind == "uav":
+            ax.axhline(scn.links.uav_min_loss_db, color="k", ls=":", lw=1)
+        ax.set_title(f"{title} (limit {limit:.0f} dB)", fontsize=8)
+        ax.set_ylim(60, 200)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=5, ncol=2)
+    for ax in axes.ravel()[len(panels) :]:
+        ax.axis("off")
+    fig.suptitle(f"{scn.name}: path losses and their limits")
+    fig.tight_layout()
+    save(fig, "losses")
     return written
+
+
+def _read_rows(path: Path) -> list[dict[str, str]]:
+    """Rows of a CSV the world wrote (a missing file is an error naming it)."""
+    if not path.is_file():
+        raise FileNotFoundError(f"make_figures: {path} is missing (did the world finish?)")
+    with path.open() as fh:
+        return list(csv.DictReader(fh))
 
 
 def _at(a: np.ndarray, t_s: float) -> np.ndarray | None:

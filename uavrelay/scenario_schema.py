@@ -366,6 +366,7 @@ class MpcSpec:
     lower_slack_max_db: float = checked(20.0, ge=0.0)
     alpha: float | None = checked(None, gt=0.0)  # absent: 0.1 / v_max² per UAV (paper)
     paths: str = checked("all", choices=("all", "best"))  # links kept: all paths of Ψ, or each target's best
+    link_margin_db: float = checked(3.0, ge=0.0)  # plan this far below each loss limit (a fading margin)
 
 
 @dataclass(frozen=True)

@@ -56,6 +56,8 @@ class WorldShell:
             self.bus.watch_alive(keys.recorder_alive(run), self._on_recorder_alive)
         self.events: list[dict[str, Any]] = []
         self.trajectory: list[list[float]] = []
+        self.losses: list[list[Any]] = []  # (t, link, faded loss dB) of every link at every tick
+        self.costs: list[list[Any]] = []  # (t, uav, cost (27), solve ms, status) of every report
 
     # --- bus callbacks (Zenoh threads) ---
     def _on_report(self, rep: UavReport, _key: str) -> None:
@@ -153,6 +155,7 @@ class WorldShell:
             measured = self.sim.measured_losses(k, live)
             self.sim.record(k, live, measured)
             self.trajectory.extend(self.sim.trajectory_rows(k, live))
+            self.losses.extend([k * ts, name, db] for name, db in measured.items())
             self.bus.publish(keys.tick(self.cfg.run), self.sim.tick(k, live, measured, final=final))
             if k % 30 == 0:
                 self.log.info("t=%.0f s live=%s", k * ts, live)
@@ -177,6 +180,7 @@ class WorldShell:
             self.sim.metrics.missed_reports += len(set(live) - set(got))
             for rep in got.values():
                 self.sim.apply(rep)
+                self.costs.append([rep.t_s, rep.uav, rep.cost, rep.solve_ms, rep.status])
         wall = time.monotonic() - wall0
         self._wait(lambda: n_ticks - 1 in self.acks, 2.0)
         self.sim.metrics.events = self.events
@@ -188,6 +192,8 @@ class WorldShell:
                 ["t_s", "uav", "x_m", "y_m", "z_m", "vx_mps", "vy_mps", "vz_mps"],
                 self.trajectory,
             )
+            write_csv(self.out / "losses.csv", ["t_s", "link", "loss_db"], self.losses)
+            write_csv(self.out / "costs.csv", ["t_s", "uav", "cost", "solve_ms", "status"], self.costs)
         self.log.info("done: %d ticks in %.1f s", n_ticks, wall)
         self.bus.close()
         return 0
@@ -201,14 +207,14 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     os.replace(tmp, path)
 
 
-def write_csv(path: Path, header: list[str], rows: list[list[float]]) -> None:
-    """Write a CSV (exact float reprs) to a temporary name, then rename."""
+def write_csv(path: Path, header: list[str], rows: list[list[Any]]) -> None:
+    """Write a CSV (exact float reprs, strings as they are) to a temporary name, then rename."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp")
     with tmp.open("w") as fh:
         fh.write(",".join(header) + "\n")
         for r in rows:
-            fh.write(",".join(repr(v) for v in r) + "\n")
+            fh.write(",".join(v if isinstance(v, str) else repr(v) for v in r) + "\n")
     os.replace(tmp, path)
 
 
