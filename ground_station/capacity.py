@@ -72,13 +72,15 @@ def capacities(table: LossTable, rule: str = "paper", eps_c_db: float = 1.0) -> 
     ok = np.zeros((k, k), dtype=bool)
     off = ~np.eye(m, dtype=bool)
     h[0, 1 : m + 1] = cb - base
-    ok[0, 1 : m + 1] = base <= table.base_limit_db
+    # "within its limit" is judged on the approximate (model) loss: an instantaneous fade lowers a hop's
+    # capacity through the measured loss, but does not take the hop out of the engineer's set
+    ok[0, 1 : m + 1] = table.base_db <= table.base_limit_db
     h[1 : m + 1, 1 : m + 1] = np.where(off, cb - uav, 0.0)
-    ok[1 : m + 1, 1 : m + 1] = off & (uav <= table.uav_limit_db)
+    ok[1 : m + 1, 1 : m + 1] = off & (table.uav_db <= table.uav_limit_db)
     cap = np.repeat(h[None], n_t, axis=0)
     within = np.repeat(ok[None], n_t, axis=0)
     cap[:, 1 : m + 1, k - 1] = (cb - target).T
-    within[:, 1 : m + 1, k - 1] = (target <= table.target_limit_db).T
+    within[:, 1 : m + 1, k - 1] = (table.target_db <= table.target_limit_db).T
     cap[~np.isfinite(cap)] = 0.0  # +inf loss: no link
     cap = np.maximum(cap, 0.0)
     within &= cap > 0
