@@ -23,6 +23,7 @@ from ground_station.flows import PathFlow, cancel_opposite, decompose, max_flow,
 from ground_station.reference import TargetFlow
 
 MIP_REL_GAP = 1e-9
+TIE_FLOW = 1e-6  # weight of the total flow next to (34): breaks its ties only
 
 
 def target_max_flow(cap: np.ndarray) -> TargetFlow:
@@ -131,7 +132,7 @@ def _milp_assign(cap: np.ndarray, max_nodes: int) -> tuple[list[np.ndarray], np.
     integrality = np.zeros(n_var)
     integrality[ix:i_f] = 1
     j_vec = np.zeros(n_var)
-    j_vec[i_f:i_d] = 1.0
+    j_vec[i_f:i_d] = 1.0 + TIE_FLOW  # ties of (34): the larger total flow (a joining UAV then gets a role)
     j_vec[i_d:] = -1.0
     opts = {"mip_rel_gap": MIP_REL_GAP, "presolve": True, "node_limit": max_nodes}
     res = milp(-j_vec, constraints=[base_c], bounds=bounds, integrality=integrality, options=opts)
