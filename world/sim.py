@@ -177,10 +177,25 @@ class WorldSim:
             }
         )
 
+    def straight_flight_s(self, target: int) -> float | None:
+        """Seconds the final relays of a target need to fly straight at full speed from their starts."""
+        if self.topology is None:
+            return None
+        uavs = {int(u) for entry in self.topology.paths if int(entry[0]) == target for u in entry[1]}
+        times = [
+            float(np.linalg.norm(self.uavs[u].pos - np.asarray(self.uav_rows[u].start_enu_m)))
+            / self.uav_rows[u].to_limits().v_max_mps
+            for u in uavs
+            if u in self.uavs
+        ]
+        return max(times) if times else None
+
     def summary(self, mode: str, wall_s: float, dropped: int, duration_s: float) -> dict[str, Any]:
         """summary.json content."""
         m = self.metrics.summary()
         names = [t.name for t in self.scn.targets]
+        for l, tgt in enumerate(m["targets"]):
+            tgt["straight_flight_s"] = self.straight_flight_s(l)  # first_served_t should stay within 1.5× it
         return {
             "scenario": self.scn.name,
             "mode": mode,
