@@ -169,10 +169,10 @@ def main(argv: list[str] | None = None) -> int:
                 log.warning("t=%.0f %s: %s", tick.t_s, res.status, res.message)
     except TimeoutError as exc:
         log.error("%s: giving up", exc)
-        bus.close()
         return 1
+    finally:
+        bus.close()
     log.info("final tick: bye")
-    bus.close()
     return 0
 
 

@@ -79,10 +79,10 @@ def main(argv: list[str] | None = None) -> int:
             bus.publish(keys.gs_ack(cfg.run), GsAck(k=tick.k, version=gs.version, drops=bus.drops.total))
     except TimeoutError as exc:
         log.error("%s: giving up", exc)
-        bus.close()
         return 1
+    finally:
+        bus.close()
     log.info("final tick: bye")
-    bus.close()
     return 0
 
 

@@ -17,8 +17,6 @@ from numpy.typing import ArrayLike, NDArray
 from splat.geo import EnuFrame
 from splat.itm import ProfileChunks, free_space_loss_db, point_to_point
 from splat.splat_path import (
-    DEG2RAD,
-    EARTH_RADIUS_MI,
     METERS_PER_MILE,
     MIN_SPLAT_INTERVALS,
     canonical_sites,
@@ -254,8 +252,6 @@ class ItmModel(PathLossModel):
 
 
 __all__ = [
-    "DEG2RAD",
-    "EARTH_RADIUS_MI",
     "ItmModel",
     "LinkLoss",
     "Links",

@@ -20,7 +20,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from splat.dem_io import write_sdf_tiles
 from splat.errors import PropagationError
@@ -206,8 +205,3 @@ class SplatModel(PathLossModel):
                 g_rx[i] = rep.ground_rx_m
         warn = links.warnings | np.where(short, WARN_SHORT_LINK, 0)
         return LinkLoss(loss_db=loss, mode=mode, warnings=warn, ground_tx_m=g_tx, ground_rx_m=g_rx, error=err)
-
-
-def measured_error_numbers(result: LinkLoss) -> NDArray[np.int64]:
-    """SPLAT!'s 'model error number' per link (0 none; free-space links 0)."""
-    return result.error

@@ -9,7 +9,6 @@ import sys
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 from splat.dem_io import load_terrain
 from splat.geo import EnuFrame
@@ -73,8 +72,3 @@ def iter_ticks(ticks: queue.Queue[Tick], timeout_s: float) -> Iterator[Tick]:
         if tick.final:
             return
         yield tick
-
-
-def node(name: Any) -> str:
-    """Node name of a UAV id or a node string."""
-    return f"uav{name}" if isinstance(name, int) else str(name)
