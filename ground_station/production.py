@@ -1,16 +1,20 @@
-"""Exact, scalable reconfiguration: one max-flow per target and (34)–(35) as a MILP over flows (Remark 2).
+"""Exact, scalable reconfiguration: one max-flow per target, then (34)–(35) over UAV-disjoint sets (Remark 2).
 
 Step 4: the best over every orientation graph H_r^l equals the max-flow of the graph with both directed
 edges per UAV pair (opposite flows on a pair cancel, leaving a flow that one orientation carries; every
-orientation graph is a subgraph), so one max-flow per target gives the reference's value exactly.
+orientation graph is a subgraph), so one max-flow per target gives the reference's value exactly, at
+any M.
 Step 6: the reference picks, per target, a subset of the paths of one decomposition; the flow of such a
 subset is a feasible flow of the target's graph restricted to the UAVs it uses, and the UAV sets are
 disjoint across targets (35). Production maximises (34) over *every* such family — disjoint UAV sets
-S_l and any feasible flow of graph l on S_l — with scipy's MILP (HiGHS), so its (34) is never below the
-reference's (and is above it when the reference's one decomposition was a poor choice). The optimum is
-certified by HiGHS to a relative gap of MIP_REL_GAP; a node budget keeps the time bounded without a
-clock, and a run that hits it says so (its incumbent, not a proof). Ties: after the MILP each target's
-flow is raised to the max-flow of its UAVs wherever (34) stays the same.
+S_l and any feasible flow of graph l on S_l. Up to EXACT_MAX_UAVS UAVs a MILP (scipy/HiGHS) does it,
+certified to a relative gap of MIP_REL_GAP (a node budget keeps the time bounded without a clock; a
+run that hits it says so), so its (34) is never below the reference's. Beyond, the MILP's root alone
+takes seconds (measured: 2–4 s at M = 32, L = 4) and its bound does not move from the LP relaxation,
+so the local search of ground_station.search decides (exact max-flows, a deterministic evaluation
+budget); its topologies say "not proved", and `lp_bound` gives the LP relaxation's bound to measure
+the gap. Ties: after the combination each target's flow is raised to the max-flow of its UAV set
+wherever (34) stays the same.
 """
 
 from __future__ import annotations
@@ -21,8 +25,10 @@ from scipy.optimize import Bounds, LinearConstraint, milp
 
 from ground_station.flows import PathFlow, cancel_opposite, decompose, max_flow, objective, tolerance
 from ground_station.reference import TargetFlow
+from ground_station.search import search_assign
 
 MIP_REL_GAP = 1e-9
+EXACT_MAX_UAVS = 10  # the MILP decides up to this many UAVs; the local search beyond
 TIE_FLOW = 1e-6  # weight of the total flow next to (34): breaks its ties only
 
 
@@ -34,7 +40,9 @@ def target_max_flow(cap: np.ndarray) -> TargetFlow:
     return TargetFlow(max(v, 0.0), f, decompose(f, tol))
 
 
-def _milp_assign(cap: np.ndarray, max_nodes: int) -> tuple[list[np.ndarray], np.ndarray, bool]:
+def _milp_assign(
+    cap: np.ndarray, max_nodes: int, relax: bool = False
+) -> tuple[list[np.ndarray], np.ndarray, bool]:
     """(34)–(35) as a MILP: per-target UAV sets (bool (M,) each) and target flow values (L,)."""
     n_t, k, _ = cap.shape
     m = k - 2
@@ -134,6 +142,8 @@ def _milp_assign(cap: np.ndarray, max_nodes: int) -> tuple[list[np.ndarray], np.
     j_vec = np.zeros(n_var)
     j_vec[i_f:i_d] = 1.0 + TIE_FLOW  # ties of (34): the larger total flow (a joining UAV then gets a role)
     j_vec[i_d:] = -1.0
+    if relax:  # the LP relaxation: its optimum bounds (34) from above
+        integrality[:] = 0
     opts = {"mip_rel_gap": MIP_REL_GAP, "presolve": True, "node_limit": max_nodes}
     res = milp(-j_vec, constraints=[base_c], bounds=bounds, integrality=integrality, options=opts)
     if res.x is None:  # pragma: no cover - the problem is always feasible (all zero)
@@ -144,10 +154,23 @@ def _milp_assign(cap: np.ndarray, max_nodes: int) -> tuple[list[np.ndarray], np.
     return sets, np.maximum(x[i_f:i_d], 0.0), exact
 
 
-def production_combine(cap: np.ndarray, max_nodes: int = 200) -> tuple[list[list[PathFlow]], bool]:
-    """Step 6 on capacities cap (L, K, K): chosen paths per target, and whether the MILP proved optimality.
+def lp_bound(cap: np.ndarray) -> float:
+    """Upper bound on (34) over UAV-disjoint families: the LP relaxation of the MILP (dB of flow)."""
+    n_t = cap.shape[0]
+    if n_t < 2 or cap.shape[1] <= 2:
+        return objective([target_max_flow(c).value for c in cap])
+    _, fvals, _ = _milp_assign(cap, 1, relax=True)
+    return objective(fvals)
 
-    After the MILP, each target's flow is raised to the max-flow of its UAV set when that keeps (34).
+
+def production_combine(
+    cap: np.ndarray, max_nodes: int = 200, exact_max_uavs: int = EXACT_MAX_UAVS
+) -> tuple[list[list[PathFlow]], bool]:
+    """Step 6 on capacities cap (L, K, K): chosen paths per target, and whether (34) is proved optimal.
+
+    Up to exact_max_uavs UAVs the MILP decides (HiGHS proves the optimum); beyond, the local search of
+    ground_station.search (greedy and bisection starts, exact max-flows). Then each target's flow is
+    raised to the max-flow of its UAV set where that keeps (34).
     """
     n_t, k, _ = cap.shape
     m = k - 2
@@ -155,7 +178,12 @@ def production_combine(cap: np.ndarray, max_nodes: int = 200) -> tuple[list[list
         return [[] for _ in range(n_t)], True
     if n_t == 1:
         return [list(target_max_flow(cap[0]).paths)], True
-    sets, fvals, exact = _milp_assign(cap, max_nodes)
+    if m <= exact_max_uavs:
+        sets, fvals, exact = _milp_assign(cap, max_nodes)
+    else:
+        found = search_assign(cap)
+        sets, exact = list(found.sets), found.proved
+        fvals = np.full(n_t, found.flows_db.min())  # (34) = L·min: throttled to the weakest
     full = np.zeros(n_t)
     raw: list[np.ndarray] = []
     for l in range(n_t):

@@ -182,7 +182,7 @@ def reconfigure(
     if dropped:
         notes.append(f"(35) cannot serve every target: dropped {dropped} by priority")
     if not exact:
-        notes.append("MILP node budget reached: best incumbent, optimality not proved")
+        notes.append("(34) optimality not proved: MILP node budget reached, or local search (many UAVs)")
     if m == 0:
         reason = "no UAVs"
     elif current is None:

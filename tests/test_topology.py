@@ -121,7 +121,7 @@ def test_reference_and_production_agree(capsys: pytest.CaptureFixture[str]) -> N
         table = small_table(rng, m, n_t)
         ref = reconfigure(table, algorithm="reference", rule=rule)
         prod = reconfigure(table, algorithm="production", rule=rule, max_nodes=100_000)
-        assert not any("node budget" in s for s in prod.notes)
+        assert not any("not proved" in s for s in prod.notes)
         np.testing.assert_allclose(prod.max_flow, ref.max_flow, atol=1e-6, err_msg=f"instance {n}")
         n_ref = n_t - len(ref.unserved) - len(ref.relaxed)
         n_prod = n_t - len(prod.unserved) - len(prod.relaxed)

@@ -7,7 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from ground_station.model import LossTable, loss_table
+from ground_station.model import LossTable, Topology, loss_table
+from ground_station.production import lp_bound
 from ground_station.reconfigure import reconfigure
 from uavrelay.bench.common import summary, time_runs
 
@@ -54,12 +55,22 @@ def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
                 tables = [random_loss_table(rng, m, n_t) for _ in range(runs + 1)]
                 it = iter(tables)
                 proved: list[bool] = []
+                topos: list[Topology] = []
 
-                def work(alg: str = algorithm, it: Any = it, proved: list[bool] = proved) -> None:
+                def work(
+                    alg: str = algorithm, it: Any = it, proved: list[bool] = proved, topos: list = topos
+                ) -> None:
                     topo = reconfigure(next(it), algorithm=alg)
-                    proved.append(not any("node budget" in n for n in topo.notes))
+                    proved.append(not any("not proved" in n for n in topo.notes))
+                    topos.append(topo)
 
                 secs = time_runs(work, runs, warmup=1)
+                # quality, outside the timing: (34) over the LP relaxation's bound, where all are served
+                ratios = [
+                    t.objective / b
+                    for t in topos[1:]
+                    if not t.unserved and (b := lp_bound(t.capacity)) > 0 and algorithm == "production"
+                ]
                 results.append(
                     summary(
                         f"{algorithm}/M={m},L={n_t}",
@@ -70,6 +81,8 @@ def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
                         rule="limits" if algorithm == "production" else "paper",
                         optimal_proved=int(sum(proved[1:])),
                         tables=runs,
+                        objective_over_lp_bound_median=float(np.median(ratios)) if ratios else None,
+                        objective_over_lp_bound_min=float(min(ratios)) if ratios else None,
                     )
                 )
     return results
