@@ -10,7 +10,9 @@ Rules shared by both algorithms (documented choices where the paper is silent):
   no other target (ξ_i is single-valued), sharing relays with other targets (Path.shared = True).
 - Step 7: with a current topology, each target's current paths are re-evaluated at the current
   capacities (max-flow on the edges they use); a target switches to the best paths when their flow
-  beats that by more than ε, or when one of its UAVs is lost. A kept target whose UAVs a switching
+  beats that by more than ε, or when one of its UAVs is lost, or when the best paths use a UAV idle
+  in the current topology and carry more flow at all (ε guards against role churn; an idle UAV's
+  role takes nothing from another target). A kept target whose UAVs a switching
   target needs switches too (repeated until no conflict). Without a current topology every target
   takes the best paths (initialisation).
 """
@@ -128,6 +130,8 @@ def reconfigure(
     notes: list[str] = []
     if current is not None:
         kept: dict[int, list[PathFlow]] = {}
+        busy = {index[u] + 1 for ps in current.paths for p in ps for u in p.uavs if u in index}
+        idle = set(range(1, m + 1)) - busy
         for l in range(n_t):
             cur = current.paths[l]
             cur_ids = {u for p in cur for u in p.uavs}
@@ -137,7 +141,8 @@ def reconfigure(
                 continue
             f_cur, cur_paths = _reevaluate(cap[l], cur, index)
             f_best = sum(v for _, v in best[l])
-            if not f_best > f_cur + epsilon:
+            takes_idle = bool(_uavs(best[l]) & idle) and f_best > f_cur + tol  # no other target pays for it
+            if not (f_best > f_cur + epsilon or takes_idle):
                 kept[l] = cur_paths
         changed = True
         while changed:

@@ -63,6 +63,7 @@ class GroundStation:
         self.last_t = -np.inf
         self.beyond: set[str] = set()  # links of the paths beyond their limit at the previous tick
         self.resumed = False  # restarted from a topology found on the bus: re-plan at the first tick
+        self.idle_t = -np.inf  # last check whether a UAV outside every path could now add flow
         self.limits = HopLimits(
             scn.base.max_loss_db, scn.links.uav_max_loss_db, tuple(t.max_loss_db for t in scn.targets)
         )
@@ -117,6 +118,10 @@ class GroundStation:
             if tick.measured_db[names[i]] - pred > margin
         }
 
+    def busy(self) -> set[int]:
+        """UAV ids in a path of the current topology."""
+        return set() if self.current is None else {u for ps in self.current.paths for p in ps for u in p.uavs}
+
     def on_tick(self, tick: Tick, gone: set[int]) -> Decision:
         """Decide on this tick; returns the new topology to publish, if any."""
         live = set(tick.live) - gone
@@ -143,13 +148,20 @@ class GroundStation:
         if faded:
             reasons.append("link fade " + ",".join(sorted(faded)))
         self.beyond = beyond
-        if not reasons or not live:
+        rc = self.scn.reconfiguration
+        idle = sorted(live - self.busy()) if self.current is not None else []
+        check_idle = bool(idle) and tick.t_s - self.idle_t >= rc.idle_check_s - 1e-9
+        if not live or not (reasons or check_idle):
             if not live and self.members:
                 self.members = set()
             return dec
         table = self.loss_table(tick, sorted(live))
-        rc = self.scn.reconfiguration
         topo = reconfigure(table, self.current, epsilon=rc.epsilon, eps_c_db=rc.epsilon_c, lost=tuple(lost))
+        if not reasons:  # only the idle check: publish if an idle UAV now adds flow somewhere
+            self.idle_t = tick.t_s
+            if not any(topo.switched):
+                return dec
+            reasons.append("idle uav " + ",".join(map(str, idle)) + " adds flow")
         self.current = topo
         self.version += 1
         self.msg = to_message(topo, self.version, tick, "; ".join(reasons))

@@ -46,3 +46,33 @@ def test_one_relay_to_t2_is_marginal_and_two_relays_are_not(terrain: Terrain, fr
         np.minimum(np.repeat(margin_b[ok_b][ia], len(b)), np.tile(margin_t[ok_t][it], len(a))), hop
     )
     assert worst.max() > 3.0 > margin.max()
+
+
+def test_after_uav4_is_lost_one_target_is_left_with_a_flickering_chain(
+    terrain: Terrain, frame: EnuFrame
+) -> None:
+    """Scenario 1 after t = 120 s: three UAVs, two targets that each need two relays for a robust chain.
+
+    One target then has a single relay. Its best point keeps less than 1.28 σ on its worse hop, so even
+    parked there, shadowing alone breaks that hop more than 10 % of the time (Φ(1.28) = 0.90): the
+    ≥ 90 % service goal cannot hold for both targets, whatever the planner does.
+    """
+    from scipy.stats import norm
+
+    from uavrelay.scenario import load_scenario
+
+    scn = load_scenario("scenarios/paper_scenario1.toml")
+    sigma = scn.fading.shadowing_sigma_db
+    site, model = SiteTerrain(terrain, frame), ItmModel(terrain, frame)
+    p = _airspace_points(site)
+    margin_b = scn.base.max_loss_db - model.loss_db(np.broadcast_to(BASE, p.shape), p)
+    t1 = scn.targets[0]
+    best_t1 = []
+    for t in (120.0, 180.0, 240.0, 300.0):
+        pos = np.asarray(t1.start_enu_m) + t * np.asarray(t1.velocity_enu_mps)
+        margin_t = t1.max_loss_db - model.loss_db(p, np.broadcast_to(pos, p.shape))
+        best_t1.append(float(np.minimum(margin_b, margin_t).max()))
+    margin_t2 = scn.targets[1].max_loss_db - model.loss_db(p, np.broadcast_to(T2, p.shape))
+    best_t2 = float(np.minimum(margin_b, margin_t2).max())
+    assert max(best_t1) < 1.28 * sigma and best_t2 < 1.28 * sigma
+    assert norm.cdf(max(max(best_t1), best_t2) / sigma) < 0.9

@@ -367,6 +367,7 @@ class MpcSpec:
     alpha: float | None = checked(None, gt=0.0)  # absent: 0.1 / v_max² per UAV (paper)
     paths: str = checked("all", choices=("all", "best"))  # links kept: all paths of Ψ, or each target's best
     link_margin_db: float = checked(3.0, ge=0.0)  # plan this far below each loss limit (a fading margin)
+    standby: bool = True  # a UAV outside every path waits inside the weakest chain (agents/standby.py)
 
 
 @dataclass(frozen=True)
@@ -378,6 +379,7 @@ class ReconfigurationSpec:
     epsilon_c: float = checked(1.0, ge=0.0)
     fade_trigger: bool = True
     fade_margin_db: float = checked(6.0, ge=0.0)  # a fade: measured − predicted above this (4σ of shadowing)
+    idle_check_s: float = checked(5.0, gt=0.0)  # how often to test whether an idle UAV now adds flow
 
 
 @dataclass(frozen=True)

@@ -178,12 +178,14 @@ class WorldSim:
         )
 
     def straight_flight_s(self, target: int) -> float | None:
-        """Seconds the final relays of a target need to fly straight at full speed from their starts."""
+        """Time (s) at which the final relays of a target can first be in place: each UAV's start time plus
+        its straight flight at full speed from its start to its final position; the latest of them."""
         if self.topology is None:
             return None
         uavs = {int(u) for entry in self.topology.paths if int(entry[0]) == target for u in entry[1]}
         times = [
-            float(np.linalg.norm(self.uavs[u].pos - np.asarray(self.uav_rows[u].start_enu_m)))
+            self.uav_rows[u].start_t_s
+            + float(np.linalg.norm(self.uavs[u].pos - np.asarray(self.uav_rows[u].start_enu_m)))
             / self.uav_rows[u].to_limits().v_max_mps
             for u in uavs
             if u in self.uavs
