@@ -14,11 +14,17 @@ import numpy as np
 
 from agents.mpc import MpcPlanner, MpcResult
 from agents.problem import LinkGoal, UavState
-from agents.standby import standby_hop
 from uavrelay import keys
 from uavrelay.bus import Bus, add_bus_flags, bus_config
 from uavrelay.messages import Tick, TopologyMsg, UavReport
-from uavrelay.runtime import add_scenario_flag, build_world, iter_ticks, load_or_exit, setup_logging
+from uavrelay.runtime import (
+    add_scenario_flag,
+    build_world,
+    iter_ticks,
+    load_or_exit,
+    setup_logging,
+    stop_on_signals,
+)
 from uavrelay.scenario import Scenario
 
 IDLE_TIMEOUT_S = 600.0
@@ -96,32 +102,6 @@ def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick:
                 scn.targets[target].max_loss_db - margin,
             )
         )
-    if not goals and scn.mpc.standby:
-        goals = standby_goals(scn, uav, topo, tick)
-    return goals
-
-
-def standby_goals(scn: Scenario, uav: int, topo: TopologyMsg, tick: Tick) -> list[LinkGoal]:
-    """Goals of a UAV outside every path: both ends of the weakest chain's longest hop (agents.standby)."""
-    live = {int(u): np.asarray(st.pos_enu_m) for u in topo.uavs if u != uav and (st := tick.state_of(u))}
-    hop = standby_hop(
-        topo.paths, np.asarray(scn.base.pos_enu_m, float), live, list(map(np.asarray, tick.targets_enu_m))
-    )
-    if hop is None:
-        return []
-    margin = scn.mpc.link_margin_db
-    goals = []
-    for end, tx in zip(hop, (False, True), strict=True):
-        if end.kind == "base":
-            goals.append(LinkGoal("base", 0, end.pos_enu_m, scn.base.max_loss_db - margin, uav_is_tx=False))
-        elif end.kind == "target":
-            lim = scn.targets[end.ident].max_loss_db - margin
-            goals.append(LinkGoal("target", end.ident, end.pos_enu_m, lim))
-        else:
-            lim = scn.links.uav_max_loss_db - margin
-            goals.append(
-                LinkGoal("uav", end.ident, end.pos_enu_m, lim, scn.links.uav_min_loss_db, uav_is_tx=tx)
-            )
     return goals
 
 
@@ -133,6 +113,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--uav", type=int, required=True, help="UAV id (a row of the scenario)")
     args = p.parse_args(argv)
     log = setup_logging(f"uav{args.uav}")
+    stop = stop_on_signals()  # SIGTERM (docker stop, the launcher's stop): leave the loop, exit 0
     scn = load_or_exit(args.scenario, "agents")
     rows = {u.id: u for u in scn.uavs}
     if args.uav not in rows:
@@ -162,7 +143,7 @@ def main(argv: list[str] | None = None) -> int:
     log.info("up")
     prev: MpcResult | None = None
     try:
-        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S):
+        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S, stop):
             if args.uav not in tick.live:
                 continue
             own = tick.state_of(args.uav)
@@ -199,7 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         bus.close()
-    log.info("final tick: bye")
+    log.info("stopped by a signal: bye" if stop.is_set() else "final tick: bye")
     return 0
 
 

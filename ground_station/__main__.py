@@ -18,7 +18,14 @@ from ground_station.service import GroundStation
 from uavrelay import keys
 from uavrelay.bus import Bus, add_bus_flags, bus_config
 from uavrelay.messages import Event, GsAck, MessageError, Tick, TopologyMsg, decode
-from uavrelay.runtime import add_scenario_flag, build_world, iter_ticks, load_or_exit, setup_logging
+from uavrelay.runtime import (
+    add_scenario_flag,
+    build_world,
+    iter_ticks,
+    load_or_exit,
+    setup_logging,
+    stop_on_signals,
+)
 
 IDLE_TIMEOUT_S = 600.0
 
@@ -30,6 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     add_bus_flags(p)
     args = p.parse_args(argv)
     log = setup_logging("ground_station")
+    stop = stop_on_signals()  # SIGTERM (docker stop, the launcher's stop): leave the loop, exit 0
     scn = load_or_exit(args.scenario, "ground_station")
     world = build_world(scn)
     gs = GroundStation(scn, world.model)
@@ -59,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
     bus.token(keys.gs_alive(cfg.run))
     log.info("up (topology version %d)", gs.version)
     try:
-        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S):
+        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S, stop):
             with lock:
                 seen_gone = set(gone)
                 gone.clear()
@@ -82,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         bus.close()
-    log.info("final tick: bye")
+    log.info("stopped by a signal: bye" if stop.is_set() else "final tick: bye")
     return 0
 
 

@@ -16,7 +16,7 @@ from uavrelay.launcher import run as launch_run
 from uavrelay.messages import Event, Tick, TopologyMsg
 
 pytestmark = pytest.mark.slow
-TIMING_KEYS = ("wall_s", "solve_ms", "step_ms_p50")
+TIMING_KEYS = ("wall_s", "solve_ms", "step_ms_p50", "events_wall_clock")
 
 
 def _summary(out: Path) -> dict:

@@ -75,6 +75,16 @@ def recorder_alive(run: str) -> str:
     return f"{_run(run)}/alive/recorder"
 
 
+def world_alive(run: str) -> str:
+    """The world's liveliness token (held until its files are written)."""
+    return f"{_run(run)}/alive/world"
+
+
+def alive_any(run: str) -> str:
+    """Every liveliness token of a run: agents, ground station, recorder, world (subscription)."""
+    return f"{_run(run)}/alive/**"
+
+
 def everything(run: str) -> str:
     """Every key of a run (recorder, garbage tests)."""
     return f"{_run(run)}/**"

@@ -1,29 +1,91 @@
-"""`python -m uavrelay.router --listen tcp/127.0.0.1:7447`: the Zenoh router, opened by our own code."""
+"""`python -m uavrelay.router --listen tcp/127.0.0.1:7447`: the Zenoh router, opened by our own code.
+
+With ``--run RUN`` it also ends by itself once that run is over: after the world's final tick, as soon
+as every liveliness token of the run (agents, ground station, recorder, world) is gone, or at the
+latest ``--linger-s`` after the final tick. That is how a compose deployment ends when the run does.
+"""
 
 from __future__ import annotations
 
 import argparse
 import signal
 import threading
+import time
 
+import zenoh
+
+from uavrelay import keys
 from uavrelay.bus import DEFAULT_ENDPOINT, open_router
+from uavrelay.messages import MessageError, Tick, decode
 from uavrelay.runtime import setup_logging
 
 
+class RunWatch:
+    """The final tick of one run and the liveliness tokens still held in it, seen from the router."""
+
+    def __init__(self, session: zenoh.Session, run: str, stop: threading.Event) -> None:
+        self.tokens: set[str] = set()
+        self.final_at: float | None = None  # monotonic time the final tick was seen
+        self.lock = threading.Lock()
+        self.stop = stop
+        self._keep = [
+            session.declare_subscriber(keys.tick(run), self._on_tick),
+            session.liveliness().declare_subscriber(keys.alive_any(run), self._on_alive, history=True),
+        ]
+
+    def _on_tick(self, sample: zenoh.Sample) -> None:
+        try:
+            tick = decode(sample.payload.to_bytes(), Tick)
+        except MessageError:
+            return
+        if isinstance(tick, Tick) and tick.final:
+            with self.lock:
+                self.final_at = self.final_at or time.monotonic()
+            self._check()
+
+    def _on_alive(self, sample: zenoh.Sample) -> None:
+        with self.lock:
+            key = str(sample.key_expr)
+            (self.tokens.add if sample.kind == zenoh.SampleKind.PUT else self.tokens.discard)(key)
+        self._check()
+
+    def _check(self) -> None:
+        with self.lock:
+            if self.final_at is not None and not self.tokens:
+                self.stop.set()
+
+    def overdue(self, linger_s: float) -> bool:
+        """True when the final tick is older than linger_s."""
+        with self.lock:
+            return self.final_at is not None and time.monotonic() - self.final_at > linger_s
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Open a router and keep it until SIGTERM or SIGINT."""
+    """Open a router and keep it until SIGTERM or SIGINT (or, with --run, the end of that run)."""
     p = argparse.ArgumentParser(prog="python -m uavrelay.router", description=__doc__)
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help="endpoint to listen on")
     p.add_argument("--lease-ms", type=int, default=1000)
+    p.add_argument("--run", default=None, help="end when this run is over (compose)")
+    p.add_argument(
+        "--linger-s", type=float, default=30.0, help="with --run: wall seconds after the final tick"
+    )
     args = p.parse_args(argv)
     log = setup_logging("router")
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     session = open_router(args.listen, args.lease_ms)
+    watch = RunWatch(session, args.run, stop) if args.run else None
     log.info("listening on %s", args.listen)
     print("ready", flush=True)
-    stop.wait()
+    while not stop.wait(0.5):
+        if watch is not None and watch.overdue(args.linger_s):
+            log.warning(
+                "tokens still held %.0f s after the final tick: %s", args.linger_s, sorted(watch.tokens)
+            )
+            break
+    if watch is not None and watch.final_at is not None:
+        log.info("run %s is over: closing", args.run)
     session.close()
     return 0
 

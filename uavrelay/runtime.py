@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import logging
 import queue
+import signal
 import sys
-from collections.abc import Iterator
+import threading
+import time
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -62,13 +65,33 @@ def setup_logging(name: str, verbose: bool = False) -> logging.Logger:
     return logging.getLogger(name)
 
 
-def iter_ticks(ticks: queue.Queue[Tick], timeout_s: float) -> Iterator[Tick]:
-    """The world's ticks from a queue until the final one; TimeoutError after timeout_s without a tick."""
-    while True:
+def stop_on_signals(on_stop: Callable[[], None] | None = None) -> threading.Event:
+    """An event that SIGTERM or SIGINT sets (then calls on_stop), so a shell ends its loop and exits 0."""
+    stop = threading.Event()
+
+    def handler(_sig: int, _frame: object) -> None:
+        stop.set()
+        if on_stop is not None:
+            on_stop()
+
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, handler)
+    return stop
+
+
+def iter_ticks(
+    ticks: queue.Queue[Tick], timeout_s: float, stop: threading.Event | None = None
+) -> Iterator[Tick]:
+    """The world's ticks from a queue until the final one or `stop`; TimeoutError after timeout_s idle."""
+    last = time.monotonic()
+    while stop is None or not stop.is_set():
         try:
-            tick = ticks.get(timeout=timeout_s)
+            tick = ticks.get(timeout=timeout_s if stop is None else 0.1)
         except queue.Empty:
-            raise TimeoutError(f"no tick for {timeout_s:.0f} s") from None
+            if time.monotonic() - last >= timeout_s:
+                raise TimeoutError(f"no tick for {timeout_s:.0f} s") from None
+            continue
+        last = time.monotonic()
         if tick.final:
             return
         yield tick

@@ -3,6 +3,9 @@
 Lockstep: tick k+1 is published when every live agent has reported for tick k and the ground station
 has acknowledged it, or when the deadline passes (reported as missed). Realtime: ticks follow the
 wall clock (optionally sped up); late agents are reported, not waited for. The same code runs both.
+Before tick 0 it waits for the ground station, the recorder (--wait-recorder) and every UAV that starts
+at t = 0. SIGTERM ends the run early: a final tick at the current time, the files, exit 0. Wall-clock
+(Unix) times of each event, its detection and its reconfiguration go to ``events_wall_clock``.
 """
 
 from __future__ import annotations
@@ -18,7 +21,7 @@ from typing import Any
 from uavrelay import keys
 from uavrelay.bus import Bus, add_bus_flags, bus_config
 from uavrelay.messages import Event, GsAck, TopologyMsg, UavReport
-from uavrelay.runtime import add_scenario_flag, build_world, load_or_exit, setup_logging
+from uavrelay.runtime import add_scenario_flag, build_world, load_or_exit, setup_logging, stop_on_signals
 from world.sim import WorldSim
 
 START_WAIT_S = 120.0  # agents import numpy, zenoh and build the terrain before their token appears
@@ -29,6 +32,8 @@ class WorldShell:
 
     def __init__(self, args: argparse.Namespace) -> None:
         self.log = setup_logging("world")
+        self.cv = threading.Condition()
+        self.stop = stop_on_signals(self._notify)
         self.scn = load_or_exit(args.scenario, "world")
         self.mode = args.mode or self.scn.clock.mode
         self.speed = args.speed if args.speed is not None else self.scn.clock.speed
@@ -37,7 +42,6 @@ class WorldShell:
         self.sim = WorldSim(self.scn, build_world(self.scn))
         self.cfg = bus_config(args)
         self.bus = Bus(self.cfg)
-        self.cv = threading.Condition()
         self.reports: dict[int, dict[int, UavReport]] = {}
         self.acks: set[int] = set()
         self.alive: set[int] = set()
@@ -55,6 +59,7 @@ class WorldShell:
         if self.wait_recorder:
             self.bus.watch_alive(keys.recorder_alive(run), self._on_recorder_alive)
         self.events: list[dict[str, Any]] = []
+        self.events_wall: list[dict[str, Any]] = []  # the same events with wall-clock (Unix) times
         self.trajectory: list[list[float]] = []
         self.losses: list[list[Any]] = []  # (t, link, faded loss dB) of every link at every tick
         self.costs: list[list[Any]] = []  # (t, uav, cost (27), solve ms, status) of every report
@@ -74,17 +79,19 @@ class WorldShell:
     def _on_topology(self, msg: TopologyMsg, _key: str) -> None:
         with self.cv:
             self.sim.adopt_topology(msg)
-            for ev in self.events:
+            for ev, wall in zip(self.events, self.events_wall, strict=True):
                 if ev["reconfigured_t"] is None and msg.t_s >= ev["t"] - 1e-9:
                     inside = ev["uav"] in msg.uavs
                     if (ev["kind"] == "uav_lost") != inside:
                         ev["reconfigured_t"] = msg.t_s
+                        wall["reconfigured_unix_s"] = time.time()
 
     def _on_event(self, ev: Event, _key: str) -> None:
         with self.cv:
-            for e in self.events:
+            for e, wall in zip(self.events, self.events_wall, strict=True):
                 if e["uav"] == ev.uav and e["detected_t"] is None and ev.kind == f"{e['kind']}_detected":
                     e["detected_t"] = ev.t_s
+                    wall["detected_unix_s"] = time.time()
 
     def _on_alive(self, key: str, alive: bool) -> None:
         uav = keys.uav_of(key)
@@ -104,14 +111,30 @@ class WorldShell:
             self.recorder_alive = alive
             self.cv.notify_all()
 
+    def _notify(self) -> None:
+        """Wake every wait (after a stop request)."""
+        with self.cv:
+            self.cv.notify_all()
+
     # --- the clock ---
     def _wait(self, pred: Any, timeout_s: float) -> bool:
-        """Wait (wall clock) until pred() under the lock, or the timeout; returns pred()."""
+        """Wait (wall clock) until pred() or a stop request under the lock, or the timeout; returns pred()."""
         with self.cv:
-            return self.cv.wait_for(pred, timeout=timeout_s)
+            self.cv.wait_for(lambda: self.stop.is_set() or pred(), timeout=timeout_s)
+            return bool(pred())
 
     def _new_event(self, kind: str, uav: int, t_s: float) -> None:
         self.events.append({"kind": kind, "uav": uav, "t": t_s, "detected_t": None, "reconfigured_t": None})
+        self.events_wall.append(
+            {
+                "kind": kind,
+                "uav": uav,
+                "t": t_s,
+                "noticed_unix_s": time.time(),
+                "detected_unix_s": None,
+                "reconfigured_unix_s": None,
+            }
+        )
         self.bus.publish(keys.event(self.cfg.run), Event(kind=kind, t_s=t_s, uav=uav))
 
     def live_at(self, k: int) -> list[int]:
@@ -145,12 +168,19 @@ class WorldShell:
         """Tick until the duration; write summary.json; returns the exit status."""
         ts = self.scn.clock.tick_s
         n_ticks = round(self.duration / ts)
+        self.bus.token(keys.world_alive(self.cfg.run))
         self._wait(lambda: self.gs_alive, START_WAIT_S)
         if self.wait_recorder and not self._wait(lambda: self.recorder_alive, START_WAIT_S):
             self.log.warning("no recorder after %.0f s: ticking without it", START_WAIT_S)
+        first = {u.id for u in self.scn.uavs if u.start_t_s <= 0}
+        if not self._wait(lambda: first <= self.alive, START_WAIT_S):
+            self.log.warning(
+                "UAVs %s not up after %.0f s: ticking without them", sorted(first - self.alive), START_WAIT_S
+            )
         wall0 = time.monotonic()
+        k = 0
         for k in range(n_ticks + 1):
-            final = k == n_ticks
+            final = k == n_ticks or self.stop.is_set()
             live = self.live_at(k)
             measured = self.sim.measured_losses(k, live)
             self.sim.record(k, live, measured)
@@ -166,7 +196,7 @@ class WorldShell:
                     lambda live=live, k=k: set(live) <= set(self.reports.get(k, {})) and k in self.acks,
                     self.scn.clock.lockstep_deadline_s,
                 )
-                if not done:
+                if not done and not self.stop.is_set():
                     self.log.warning(
                         "tick %d: deadline passed, missing %s",
                         k,
@@ -174,7 +204,7 @@ class WorldShell:
                     )
             else:
                 next_wall = wall0 + (k + 1) * ts / max(self.speed, 1e-9)
-                time.sleep(max(0.0, next_wall - time.monotonic()))
+                self.stop.wait(max(0.0, next_wall - time.monotonic()))
             with self.cv:
                 got = self.reports.pop(k, {})
             self.sim.metrics.missed_reports += len(set(live) - set(got))
@@ -182,9 +212,14 @@ class WorldShell:
                 self.sim.apply(rep)
                 self.costs.append([rep.t_s, rep.uav, rep.cost, rep.solve_ms, rep.status])
         wall = time.monotonic() - wall0
-        self._wait(lambda: n_ticks - 1 in self.acks, 2.0)
+        if self.stop.is_set():
+            self.log.info("stopped by a signal at t=%.0f s", k * ts)
+        else:
+            self._wait(lambda: n_ticks - 1 in self.acks, 2.0)
         self.sim.metrics.events = self.events
-        summary = self.sim.summary(self.mode, wall, self.bus.drops.total + self.gs_drops, self.duration)
+        duration = k * ts if self.stop.is_set() else self.duration
+        summary = self.sim.summary(self.mode, wall, self.bus.drops.total + self.gs_drops, duration)
+        summary["events_wall_clock"] = self.events_wall
         if self.out is not None:
             write_json(self.out / "summary.json", summary)
             write_csv(
