@@ -14,6 +14,7 @@ import numpy as np
 
 from agents.mpc import MpcPlanner, MpcResult
 from agents.problem import LinkGoal, UavState
+from agents.standby import standby_hop
 from uavrelay import keys
 from uavrelay.bus import Bus, add_bus_flags, bus_config
 from uavrelay.messages import Tick, TopologyMsg, UavReport
@@ -102,6 +103,32 @@ def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick:
                 scn.targets[target].max_loss_db - margin,
             )
         )
+    if not goals and scn.mpc.standby:
+        goals = standby_goals(scn, uav, topo, tick)
+    return goals
+
+
+def standby_goals(scn: Scenario, uav: int, topo: TopologyMsg, tick: Tick) -> list[LinkGoal]:
+    """Goals of a UAV outside every path: both ends of the weakest chain's longest hop (agents.standby)."""
+    live = {int(u): np.asarray(st.pos_enu_m) for u in topo.uavs if u != uav and (st := tick.state_of(u))}
+    hop = standby_hop(
+        topo.paths, np.asarray(scn.base.pos_enu_m, float), live, list(map(np.asarray, tick.targets_enu_m))
+    )
+    if hop is None:
+        return []
+    margin = scn.mpc.link_margin_db
+    goals = []
+    for end, tx in zip(hop, (False, True), strict=True):
+        if end.kind == "base":
+            goals.append(LinkGoal("base", 0, end.pos_enu_m, scn.base.max_loss_db - margin, uav_is_tx=False))
+        elif end.kind == "target":
+            lim = scn.targets[end.ident].max_loss_db - margin
+            goals.append(LinkGoal("target", end.ident, end.pos_enu_m, lim))
+        else:
+            lim = scn.links.uav_max_loss_db - margin
+            goals.append(
+                LinkGoal("uav", end.ident, end.pos_enu_m, lim, scn.links.uav_min_loss_db, uav_is_tx=tx)
+            )
     return goals
 
 
