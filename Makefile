@@ -4,11 +4,25 @@ VENV   ?= .venv
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 SCENARIO ?= scenarios/paper_scenario1.toml
+# containers (issue 7): one image for every process, built without a registry from a Debian rootfs
+IMAGE    ?= uavrelay:latest
+OWN_BASE  = uavrelay-base:bookworm
+BASE     ?= $(OWN_BASE)
+ROOTFS    = build/base/rootfs.tar
+WHEELS    = build/wheelhouse
+WHEEL_TAGS = --only-binary=:all: --python-version 3.11 --implementation cp --abi cp311 \
+	$(foreach p,manylinux_2_36 manylinux_2_28 manylinux_2_27 manylinux_2_17 manylinux2014 linux,--platform $(p)_x86_64)
+COMPOSE  ?= $(shell docker compose version >/dev/null 2>&1 && echo "docker compose" || echo docker-compose)
+export UAVRELAY_SPEED ?= 1
+export UAVRELAY_RUNS ?= $(CURDIR)/runs
+# scenario 1 runs the committed docker-compose.yml; any other SCENARIO a generated one under build/
+UP_FILE   = $(if $(filter scenarios/paper_scenario1.toml,$(SCENARIO)),docker-compose.yml,build/compose/$(basename $(notdir $(SCENARIO))).yml)
+UP        = $(COMPOSE) -p uavrelay -f $(UP_FILE)
 
-.PHONY: help setup test run view bench lint golden clean
+.PHONY: help setup test run view bench lint golden clean wheelhouse image compose up test-compose
 
 help:  ## list the targets
-	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-8s %s\n", $$1, $$2}'
+	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
 
 $(STAMP): pyproject.toml constraints.txt
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -39,6 +53,48 @@ lint: $(STAMP)  ## ruff + mypy
 
 golden: $(STAMP)  ## regenerate golden data from the real SPLAT! (needs /usr/bin/splat)
 	$(PY) -m splat.golden --out tests/golden
+
+$(WHEELS)/.done: pyproject.toml constraints.txt $(STAMP)
+	rm -rf $(WHEELS) && mkdir -p $(WHEELS)
+	$(PY) -c 'import tomllib; print("\n".join(tomllib.load(open("pyproject.toml", "rb"))["project"]["dependencies"]))' \
+		> $(WHEELS)/requirements.txt
+	cp constraints.txt $(WHEELS)/constraints.txt
+	$(PY) -m pip download --quiet --dest $(WHEELS) $(WHEEL_TAGS) -r $(WHEELS)/requirements.txt -c constraints.txt
+	touch $@
+
+wheelhouse: $(WHEELS)/.done  ## download the image's Python wheels (CPython 3.11, manylinux x86_64) into build/wheelhouse
+
+$(ROOTFS):
+	sh docker/rootfs.sh $@
+
+build/base/.image: $(ROOTFS) docker/base.Dockerfile
+	docker build --network none -q -t $(OWN_BASE) -f docker/base.Dockerfile build/base
+	touch $@
+
+image: $(WHEELS)/.done  ## build the project image (uavrelay:latest) with no registry and no network in the build
+	@if [ "$(BASE)" = "$(OWN_BASE)" ]; then \
+	  docker image inspect $(OWN_BASE) >/dev/null 2>&1 || rm -f build/base/.image; \
+	  $(MAKE) --no-print-directory build/base/.image; fi
+	docker build --network none --build-arg BASE=$(BASE) -t $(IMAGE) .
+
+compose: $(STAMP)  ## write docker-compose.yml for SCENARIO (uavrelay compose)
+	$(VENV)/bin/uavrelay compose $(SCENARIO)
+
+up: image  ## run SCENARIO (paper scenario 1) in containers at UAVRELAY_SPEED (1 = wall clock): runs/<run>/
+	@if [ "$(UP_FILE)" != docker-compose.yml ]; then mkdir -p $(dir $(UP_FILE)) && \
+	  $(VENV)/bin/uavrelay compose $(SCENARIO) --out $(UP_FILE); fi
+	@name=$(basename $(notdir $(SCENARIO))); run=$${UAVRELAY_RUN:-$$name-$$(date +%Y%m%d-%H%M%S)}; \
+	echo "run $$run at speed $$UAVRELAY_SPEED: $$UAVRELAY_RUNS/$$run/"; \
+	UAVRELAY_RUN=$$run $(UP) up; status=$$?; \
+	if [ $$status = 0 ]; then UAVRELAY_RUN=$$run $(UP) run --rm --no-deps world \
+	  python -m uavrelay.cli figures /runs/$$run --scenario /scenarios/$(notdir $(SCENARIO)) >/dev/null; fi; \
+	UAVRELAY_RUN=$$run $(UP) ps; UAVRELAY_RUN=$$run $(UP) down --remove-orphans >/dev/null 2>&1; \
+	d=$$UAVRELAY_RUNS/$$run; echo "$$d/summary.json, $$d/figures/; recording: uavrelay view $$d"; \
+	exit $$status
+
+test-compose: $(STAMP)  ## build the image, run scenario 1 in containers, kill an agent, check the failover
+	@if docker info >/dev/null 2>&1; then $(MAKE) --no-print-directory image; fi
+	$(PY) -m pytest -m compose -v -s tests/test_compose.py
 
 clean:  ## remove the environment and caches
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

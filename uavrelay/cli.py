@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from uavrelay import launcher, pathloss_cli
+from uavrelay import compose, launcher, pathloss_cli
 from uavrelay.bench import cli as bench_cli
 
 
@@ -24,13 +24,29 @@ def build_parser() -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run a scenario as local processes (router, world, GS, agents)")
     launcher.add_arguments(r)
     r.set_defaults(func=launcher.main)
+    c = sub.add_parser("compose", help="write the docker-compose.yml that runs a scenario as containers")
+    compose.add_arguments(c)
+    c.set_defaults(func=compose.main)
     b = sub.add_parser("bench", help="benchmarks, JSON on stdout (DESIGN.md §10)")
     bench_cli.add_arguments(b)
     b.set_defaults(func=bench_cli.main)
+    f = sub.add_parser("figures", help="draw a finished run's figures (DIR/figures/*.png)")
+    f.add_argument("run_dir", type=Path, help="run directory (holds trajectories.csv, summary.json)")
+    f.add_argument("--scenario", type=Path, default=None, help="its scenario (default DIR/scenario.toml)")
+    f.set_defaults(func=figures)
     v = sub.add_parser("view", help="open a run's recording.rrd in the Rerun viewer")
     v.add_argument("run_dir", type=Path, help="run directory (holds recording.rrd)")
     v.set_defaults(func=view)
     return parser
+
+
+def figures(args: argparse.Namespace) -> int:
+    """Draw DIR/figures/*.png of a finished run (after a compose run, say); returns 0."""
+    from uavrelay.figures import make_figures
+
+    for path in make_figures(args.run_dir, args.scenario):
+        print(path)
+    return 0
 
 
 def view(args: argparse.Namespace) -> int:
