@@ -14,7 +14,8 @@ import numpy as np
 
 from agents.mpc import MpcPlanner, MpcResult
 from agents.problem import LinkGoal, UavState
-from agents.standby import standby_hop
+from agents.standby import Hop, standby_hop
+from splat.pathloss import PathLossModel
 from uavrelay import keys
 from uavrelay.bus import Bus, add_bus_flags, bus_config
 from uavrelay.messages import Tick, TopologyMsg, UavReport
@@ -61,8 +62,13 @@ def kept_links(topo: TopologyMsg, uav: int, paths: str) -> tuple[bool, list[tupl
     return base, peers, target
 
 
-def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick: Tick) -> list[LinkGoal]:
-    """The links this UAV keeps under the topology's paths, peers at their positions in the tick."""
+def goals_from_topology(
+    scn: Scenario, uav: int, topo: TopologyMsg | None, tick: Tick, model: PathLossModel | None = None
+) -> list[LinkGoal]:
+    """The links this UAV keeps under the topology's paths, peers at their positions in the tick.
+
+    A UAV in no path stands by (agents.standby), choosing its hop by model margin when model is given.
+    """
     if topo is None or uav not in topo.uavs:
         return []
     base, peers, target = kept_links(topo, uav, scn.mpc.paths)
@@ -104,15 +110,35 @@ def goals_from_topology(scn: Scenario, uav: int, topo: TopologyMsg | None, tick:
             )
         )
     if not goals and scn.mpc.standby:
-        goals = standby_goals(scn, uav, topo, tick)
+        goals = standby_goals(scn, uav, topo, tick, model)
     return goals
 
 
-def standby_goals(scn: Scenario, uav: int, topo: TopologyMsg, tick: Tick) -> list[LinkGoal]:
-    """Goals of a UAV outside every path: both ends of the weakest chain's longest hop (agents.standby)."""
+def standby_goals(
+    scn: Scenario, uav: int, topo: TopologyMsg, tick: Tick, model: PathLossModel | None = None
+) -> list[LinkGoal]:
+    """Goals of a UAV outside every path: both ends of the weakest chain's weakest hop (agents.standby)."""
     live = {int(u): np.asarray(st.pos_enu_m) for u in topo.uavs if u != uav and (st := tick.state_of(u))}
+
+    def margin_db(hops: list[tuple[Hop, Hop]]) -> np.ndarray:
+        """Each hop's loss limit minus its model loss (dB)."""
+        limits = [
+            scn.targets[b.ident].max_loss_db
+            if b.kind == "target"
+            else (scn.base.max_loss_db if a.kind == "base" else scn.links.uav_max_loss_db)
+            for a, b in hops
+        ]
+        assert model is not None
+        tx = np.array([a.pos_enu_m for a, _ in hops])
+        rx = np.array([b.pos_enu_m for _, b in hops])
+        return np.asarray(limits) - model.loss_db(tx, rx)
+
     hop = standby_hop(
-        topo.paths, np.asarray(scn.base.pos_enu_m, float), live, list(map(np.asarray, tick.targets_enu_m))
+        topo.paths,
+        np.asarray(scn.base.pos_enu_m, float),
+        live,
+        list(map(np.asarray, tick.targets_enu_m)),
+        margin_db if model is not None else None,
     )
     if hop is None:
         return []
@@ -176,7 +202,7 @@ def main(argv: list[str] | None = None) -> int:
             own = tick.state_of(args.uav)
             assert own is not None
             topo = latest.get("t")
-            goals = goals_from_topology(scn, args.uav, topo, tick)
+            goals = goals_from_topology(scn, args.uav, topo, tick, world.model)
             res = planner.step(UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev)
             prev = res
             v = res.v_apply_mps

@@ -3,7 +3,8 @@
 The paper gives an unused UAV no constraint, so it hovers wherever it was dropped; when that place is
 out of every link's limit, no later reconfiguration can give it a role (its hops have no capacity
 under the "limits" rule) and the fleet loses a relay for good. Instead a UAV outside every path plans
-as a relay inserted in the longest hop of the weakest target's widest chain — an unserved target
+as a relay inserted in the weakest hop (least margin to its limit; the longest without a loss
+model) of the weakest target's widest chain — an unserved target
 first, else the smallest flow — so the next reconfiguration finds it where it can add flow. Only the
 standby UAV takes these links as goals; the UAVs of the chain keep their own.
 """
@@ -11,6 +12,7 @@ standby UAV takes these links as goals; the UAVs of the chain keep their own.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -46,10 +48,13 @@ def standby_hop(
     base_enu_m: np.ndarray,
     uav_pos: dict[int, np.ndarray],
     targets_enu_m: list[np.ndarray],
+    margin_db: Callable[[list[tuple[Hop, Hop]]], np.ndarray] | None = None,
 ) -> tuple[Hop, Hop] | None:
-    """The two ends (from, to) of the longest hop of the weakest target's widest chain, or None.
+    """The two ends (from, to) of the weakest hop of the weakest target's widest chain, or None.
 
-    paths: the topology's [target, [UAV ids base → target], flow]; uav_pos: positions of live UAVs.
+    paths: the topology's [target, [UAV ids base → target], flow]; uav_pos: positions of live UAVs;
+    margin_db: each hop's limit minus its loss (dB), the weakest is the smallest; without it, the
+    longest hop is taken.
     """
     l = weakest_target(paths, len(targets_enu_m))
     if l is None:
@@ -61,6 +66,9 @@ def standby_hop(
         *(Hop("uav", u, np.asarray(uav_pos[u], float)) for u in chain),
         Hop("target", l, np.asarray(targets_enu_m[l], float)),
     ]
-    lengths = [float(np.linalg.norm(a.pos_enu_m - b.pos_enu_m)) for a, b in itertools.pairwise(nodes)]
-    i = int(np.argmax(lengths))
-    return nodes[i], nodes[i + 1]
+    hops = list(itertools.pairwise(nodes))
+    if margin_db is not None:
+        i = int(np.argmin(margin_db(hops)))
+    else:
+        i = int(np.argmax([float(np.linalg.norm(a.pos_enu_m - b.pos_enu_m)) for a, b in hops]))
+    return hops[i]

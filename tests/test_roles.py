@@ -63,3 +63,17 @@ def test_step7_takes_an_idle_uav_even_below_epsilon() -> None:
     assert {u for p in topo.paths[0] for u in p.uavs} == {1, 2}
     again = reconfigure(both, topo, epsilon=5.0)
     assert again.switched == (False,)  # no idle UAV left: ε rules again
+
+
+def test_standby_hop_by_margin_picks_the_hop_nearest_its_limit() -> None:
+    base = np.array([0.0, 0.0, 100.0])
+    targets = [np.array([0.0, 5000.0, 10.0])]
+    pos = {1: np.array([0.0, 1000.0, 300.0])}
+    paths = [[0, [1], 5.0]]
+
+    def margins(hops: list) -> np.ndarray:  # the short hop base → 1 is the weak one here
+        assert [(a.kind, b.kind) for a, b in hops] == [("base", "uav"), ("uav", "target")]
+        return np.array([-2.0, 4.0])
+
+    a, b = standby_hop(paths, base, pos, targets, margins)  # type: ignore[misc]
+    assert (a.kind, b.kind, b.ident) == ("base", "uav", 1)
