@@ -62,4 +62,4 @@ def test_sigterm_stops_every_process_with_exit_0_and_complete_files(tmp_path: Pa
         assert (tmp_path / name).stat().st_size > 0, name
     times, static = sim_times(tmp_path / "recording.rrd")  # readable to the end: the file was closed
     assert {"world/terrain", "world/base"} <= static
-    assert max(times["world/targets"]) >= 8.0
+    assert max(times["world/targets"]) == s["duration_s"]  # the world's final tick is in the recording

@@ -33,6 +33,7 @@ from uavrelay.scenario import Scenario
 TIMELINE = "sim_time"
 RECORDING = "recording.rrd"
 DRAIN_S = 1.0  # after the final tick, wait this long (wall) for its last reports and topology
+STOP_DRAIN_S = 3.0  # after SIGTERM, wait at most this long (wall) for the world's final tick
 TERRAIN_STEP_M = 100.0
 GREEN = (40, 200, 60, 255)
 RED = (230, 40, 40, 255)
@@ -303,14 +304,23 @@ class Recorder:
         rec.log("gs/topology/graph", rr.GraphEdges(list(edges), graph_type="directed"))
 
     def run(self, deadline_s: float | None = None) -> None:
-        """Log queued messages until the final tick (then drain DRAIN_S) or a stop request."""
+        """Log queued messages until the final tick, then drain DRAIN_S.
+
+        A stop request (SIGTERM) waits up to STOP_DRAIN_S for the final tick that a world stopped at
+        the same time publishes, and ends as soon as it is in and logged.
+        """
         end: float | None = None
-        while not self.stop:
+        stop_end: float | None = None
+        while True:
             now = time.monotonic()
             if end is None and self.final_seen:
                 end = now + DRAIN_S
             if end is not None and now >= end:
                 break
+            if self.stop:
+                stop_end = stop_end or now + STOP_DRAIN_S
+                if now >= stop_end or (self.final_seen and self.q.empty()):
+                    break
             if deadline_s is not None and now >= deadline_s:
                 break
             try:

@@ -229,7 +229,7 @@ class WorldShell:
             )
             write_csv(self.out / "losses.csv", ["t_s", "link", "loss_db"], self.losses)
             write_csv(self.out / "costs.csv", ["t_s", "uav", "cost", "solve_ms", "status"], self.costs)
-        self.log.info("done: %d ticks in %.1f s", n_ticks, wall)
+        self.log.info("done: %d ticks in %.1f s", k, wall)
         self.bus.close()
         return 0
 
