@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import queue
+import threading
 import time
 
 import numpy as np
@@ -30,6 +31,7 @@ from uavrelay.runtime import (
 from uavrelay.scenario import Scenario
 
 IDLE_TIMEOUT_S = 600.0
+TOPOLOGY_WAIT_S = 2.0  # how long a tick waits for the topology version it names
 
 
 def kept_links(topo: TopologyMsg, uav: int, paths: str) -> tuple[bool, list[tuple[int, bool]], int | None]:
@@ -183,11 +185,32 @@ def main(argv: list[str] | None = None) -> int:
     cfg = bus_config(args)
     bus = Bus(cfg)
     ticks: queue.Queue[Tick] = queue.Queue()
-    latest: dict[str, TopologyMsg] = {}
+    latest: dict[str, TopologyMsg] = {}  # "t": the newest topology received (what the store serves)
+    pending: dict[int, TopologyMsg] = {}  # version → topology not yet superseded
+    arrived = threading.Condition()
 
     def on_topology(msg: TopologyMsg, _key: str) -> None:
-        if "t" not in latest or msg.version > latest["t"].version:
-            latest["t"] = msg
+        with arrived:
+            pending[msg.version] = msg
+            if "t" not in latest or msg.version > latest["t"].version:
+                latest["t"] = msg
+            arrived.notify_all()
+
+    def adopted(tick: Tick) -> TopologyMsg | None:
+        """The topology the tick says is in force (tick.topology_version), waited for up to
+        TOPOLOGY_WAIT_S: Zenoh runs each subscriber's callback in its own thread, so a topology published
+        before this tick may still be on its way. Every agent then plans with the same version at the
+        same tick (lockstep stays bit for bit). Without it in time, the newest one below it."""
+        want = tick.topology_version
+        with arrived:
+            arrived.wait_for(lambda: any(v >= want for v in pending) or want == 0, timeout=TOPOLOGY_WAIT_S)
+            ready = [v for v in pending if v <= want]
+            if not ready:
+                return None
+            top = max(ready)
+            for v in [v for v in pending if v < top]:
+                del pending[v]
+            return pending[top]
 
     bus.subscribe(keys.topology(cfg.run), TopologyMsg, on_topology)
     bus.serve(keys.topology_store(cfg.run, args.uav), lambda: latest["t"].encode() if "t" in latest else None)
@@ -201,7 +224,7 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             own = tick.state_of(args.uav)
             assert own is not None
-            topo = latest.get("t")
+            topo = adopted(tick)
             goals = goals_from_topology(scn, args.uav, topo, tick, world.model)
             res = planner.step(UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev)
             prev = res

@@ -97,6 +97,7 @@ class Tick(Message):
         "targets_enu_m": "vec3s",
         "measured_db": "map",
         "final": "bool",
+        "topology_version": "int",
     }
     k: int
     t_s: float
@@ -105,6 +106,7 @@ class Tick(Message):
     targets_enu_m: list[list[float]]  # reported positions (what the system knows)
     measured_db: dict[str, float] = field(default_factory=dict)  # "a|b" → faded loss of every link now
     final: bool = False
+    topology_version: int = 0  # the topology in force at this tick (the GS's last acknowledged version)
 
     def state_of(self, uav: int) -> UavState | None:
         """The state of a UAV in this tick, or None."""

@@ -24,6 +24,7 @@ from uavrelay.messages import Event, GsAck, TopologyMsg, UavReport
 from uavrelay.runtime import add_scenario_flag, build_world, load_or_exit, setup_logging, stop_on_signals
 from world.sim import WorldSim
 
+TOPOLOGY_WAIT_S = 2.0  # how long a tick waits for the acknowledged topology's message
 START_WAIT_S = 120.0  # agents import numpy, zenoh and build the terrain before their token appears
 
 
@@ -49,6 +50,7 @@ class WorldShell:
         self.wait_recorder = bool(getattr(args, "wait_recorder", False))
         self.recorder_alive = False
         self.gs_drops = 0
+        self.gs_version = 0  # the topology version of the ground station's last acknowledgement
         run = self.cfg.run
         self.bus.subscribe(keys.states(run), UavReport, self._on_report)
         self.bus.subscribe(keys.gs_ack(run), GsAck, self._on_ack)
@@ -74,6 +76,7 @@ class WorldShell:
         with self.cv:
             self.acks.add(ack.k)
             self.gs_drops = ack.drops
+            self.gs_version = max(self.gs_version, ack.version)
             self.cv.notify_all()
 
     def _on_topology(self, msg: TopologyMsg, _key: str) -> None:
@@ -85,6 +88,7 @@ class WorldShell:
                     if (ev["kind"] == "uav_lost") != inside:
                         ev["reconfigured_t"] = msg.t_s
                         wall["reconfigured_unix_s"] = time.time()
+            self.cv.notify_all()
 
     def _on_event(self, ev: Event, _key: str) -> None:
         with self.cv:
@@ -117,6 +121,10 @@ class WorldShell:
             self.cv.notify_all()
 
     # --- the clock ---
+    def _topology_version(self) -> int:
+        """Version of the newest topology received (0 before the first)."""
+        return self.sim.topology.version if self.sim.topology is not None else 0
+
     def _wait(self, pred: Any, timeout_s: float) -> bool:
         """Wait (wall clock) until pred() or a stop request under the lock, or the timeout; returns pred()."""
         with self.cv:
@@ -183,10 +191,16 @@ class WorldShell:
             final = k == n_ticks or self.stop.is_set()
             live = self.live_at(k)
             measured = self.sim.measured_losses(k, live)
+            # the topology in force is the acknowledged one; its message may still be on its way (each
+            # subscriber's callback runs in its own thread): wait for it, so service is judged on it
+            with self.cv:
+                version = self.gs_version
+            self._wait(lambda v=version: self._topology_version() >= v, TOPOLOGY_WAIT_S)
             self.sim.record(k, live, measured)
             self.trajectory.extend(self.sim.trajectory_rows(k, live))
             self.losses.extend([k * ts, name, db] for name, db in measured.items())
-            self.bus.publish(keys.tick(self.cfg.run), self.sim.tick(k, live, measured, final=final))
+            tick = self.sim.tick(k, live, measured, final=final, topology_version=version)
+            self.bus.publish(keys.tick(self.cfg.run), tick)
             if k % 30 == 0:
                 self.log.info("t=%.0f s live=%s", k * ts, live)
             if final:

@@ -116,8 +116,15 @@ class WorldSim:
             for (a, b), x in zip(names, loss, strict=True)
         }
 
-    def tick(self, k: int, live: list[int], measured: dict[str, float], final: bool = False) -> Tick:
-        """The Tick message of tick k."""
+    def tick(
+        self,
+        k: int,
+        live: list[int],
+        measured: dict[str, float],
+        final: bool = False,
+        topology_version: int = 0,
+    ) -> Tick:
+        """The Tick message of tick k, naming the topology version in force."""
         t_s = k * self.scn.clock.tick_s
         states = {str(u): {"pos": self.uavs[u].pos.tolist(), "vel": self.uavs[u].vel.tolist()} for u in live}
         return Tick(
@@ -128,6 +135,7 @@ class WorldSim:
             targets_enu_m=self.targets_reported(t_s),
             measured_db=measured,
             final=final,
+            topology_version=topology_version,
         )
 
     def trajectory_rows(self, k: int, live: list[int]) -> list[list[float]]:
