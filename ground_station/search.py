@@ -52,11 +52,17 @@ class SetFlow:
             w = np.floor(c[src, dst] * self.scale).astype(np.int32)
             keep = w > 0
             self.edges.append((src[keep], dst[keep].astype(np.int32), w[keep]))
+        # a UAV no base → target path of a graph passes through never changes its max-flow: members are
+        # masked to the useful ones, so the memo answers every move of a useless UAV for free
+        self.useful = (
+            np.stack([_on_some_path(c > 0) for c in cap]) if self.n_t else np.zeros((0, self.k - 2), bool)
+        )
         self.evaluations = 0  # max-flows computed (memo hits are free)
         self._memo: dict[tuple[int, bytes], int] = {}
 
     def value(self, l: int, members: np.ndarray) -> int:
         """Scaled max-flow of target l with UAVs members (bool (M,)) in play (memoised)."""
+        members = members & self.useful[l]
         key = (l, np.packbits(members).tobytes())
         got = self._memo.get(key)
         if got is None:
@@ -88,6 +94,23 @@ class SetFlow:
         flow = maximum_flow(g, 0, self.k - 1, method="dinic").flow.toarray().astype(np.float64)
         paths = decompose(cancel_opposite(np.maximum(flow, 0.0)), 0.5)
         return [tuple(u - 1 for u in p) for p, _ in paths]
+
+
+def _on_some_path(adj: np.ndarray) -> np.ndarray:
+    """(K−2,) bool: UAV nodes reachable from node 0 that reach node K−1 in the boolean adjacency adj."""
+    k = adj.shape[0]
+
+    def reach(a: np.ndarray, start: int) -> np.ndarray:
+        seen = np.zeros(k, dtype=bool)
+        seen[start] = True
+        for _ in range(k):
+            new = seen | a[seen].any(axis=0)
+            if (new == seen).all():
+                break
+            seen = new
+        return seen
+
+    return (reach(adj, 0) & reach(adj.T, k - 1))[1 : k - 1]
 
 
 def _key(v: np.ndarray) -> tuple[int, ...]:
