@@ -218,9 +218,50 @@ def _improve(sf: SetFlow, assign: np.ndarray, val: np.ndarray, budget: int) -> t
                     break
             if better or sf.evaluations >= budget:
                 break
+        if not better and val.min() == 0 and sf.evaluations < budget:
+            better = _eject(sf, assign, val, budget)
         if not better:
             break
     return assign, val
+
+
+def _eject(sf: SetFlow, assign: np.ndarray, val: np.ndarray, budget: int) -> bool:
+    """An unserved target takes a UAV pair from a donor, which takes one UAV back from anyone else.
+
+    The two-step move (an ejection chain) that single moves and swaps cannot make; edits assign and
+    val in place and says whether the sorted flows improved.
+    """
+    n_t, m = sf.n_t, assign.size
+    l = min(range(n_t), key=lambda t: (val[t], t))
+    mine = assign == l
+    pairs = itertools.combinations(np.nonzero(~mine & sf.useful[l])[0].tolist(), 2)
+    for grp in pairs:
+        trial = mine.copy()
+        trial[list(grp)] = True
+        vl = sf.value(l, trial)
+        if vl == 0:
+            continue
+        donors = {int(assign[i]) for i in grp} - {-1}
+        if len(donors) != 1:
+            continue
+        d = donors.pop()
+        left = (assign == d) & ~trial
+        for j in np.nonzero((assign != d) & ~trial & sf.useful[d])[0]:
+            if sf.evaluations >= budget:
+                return False
+            back = left.copy()
+            back[j] = True
+            new = val.copy()
+            new[l], new[d] = vl, sf.value(d, back)
+            e = int(assign[j])
+            if e >= 0:
+                new[e] = sf.value(e, (assign == e) & (np.arange(m) != j))
+            if _key(new) > _key(val):
+                assign[list(grp)] = l
+                assign[j] = d
+                val[:] = new
+                return True
+    return False
 
 
 def _threshold_sets(sf: SetFlow, t: int, order: list[int], want: np.ndarray) -> np.ndarray | None:

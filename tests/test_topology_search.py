@@ -58,6 +58,7 @@ def test_search_matches_the_milp_optimum_on_small_instances(capsys) -> None:  # 
         print(f"\n[search] {equal}/{served} small instances at the MILP's proven optimum; worst {worst:.3f}")
     assert served >= 40
     assert equal >= 0.8 * served
+    assert worst > 0.5  # never a target left unserved where a disjoint family serves every one
 
 
 def test_m32_topologies_keep_every_property() -> None:
