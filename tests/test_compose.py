@@ -171,7 +171,8 @@ def test_killing_an_agent_container_fails_over(tmp_path: Path) -> None:
         ev = lost[0]
         assert KILL_AFTER_S <= ev["t"] < 120.0, ev
         assert ev["detected_t"] is not None and ev["reconfigured_t"] is not None, ev
-        assert ev["reconfigured_t"] - ev["t"] <= 1.0, ev  # a new topology within one tick
+        # within one tick (the ground station may see the token go one tick before the world does)
+        assert abs(ev["detected_t"] - ev["t"]) <= 1.0 and abs(ev["reconfigured_t"] - ev["t"]) <= 1.0, ev
         walls = [w for w in s["events_wall_clock"] if w["kind"] == "uav_lost" and w["uav"] == KILLED]
         detected = walls[0]["detected_unix_s"]
         assert detected is not None and 0.0 <= detected - t_kill <= DETECT_S, (t_kill, walls[0])

@@ -62,6 +62,10 @@ class WorldShell:
             self.bus.watch_alive(keys.recorder_alive(run), self._on_recorder_alive)
         self.events: list[dict[str, Any]] = []
         self.events_wall: list[dict[str, Any]] = []  # the same events with wall-clock (Unix) times
+        # detections that came before the world's own event: the ground station watches liveliness
+        # too and may see a loss one tick before the world does; (kind, uav) → (t_s, Unix time)
+        self.early: dict[tuple[str, int], tuple[float, float]] = {}
+        self.topology_wall = 0.0  # Unix time the newest topology arrived
         self.trajectory: list[list[float]] = []
         self.losses: list[list[Any]] = []  # (t, link, faded loss dB) of every link at every tick
         self.costs: list[list[Any]] = []  # (t, uav, cost (27), solve ms, status) of every report
@@ -81,6 +85,8 @@ class WorldShell:
 
     def _on_topology(self, msg: TopologyMsg, _key: str) -> None:
         with self.cv:
+            if self.sim.topology is None or msg.version > self.sim.topology.version:
+                self.topology_wall = time.time()
             self.sim.adopt_topology(msg)
             for ev, wall in zip(self.events, self.events_wall, strict=True):
                 if ev["reconfigured_t"] is None and msg.t_s >= ev["t"] - 1e-9:
@@ -92,10 +98,14 @@ class WorldShell:
 
     def _on_event(self, ev: Event, _key: str) -> None:
         with self.cv:
+            matched = False
             for e, wall in zip(self.events, self.events_wall, strict=True):
                 if e["uav"] == ev.uav and e["detected_t"] is None and ev.kind == f"{e['kind']}_detected":
                     e["detected_t"] = ev.t_s
                     wall["detected_unix_s"] = time.time()
+                    matched = True
+            if not matched and ev.kind.endswith("_detected"):
+                self.early[(ev.kind.removesuffix("_detected"), ev.uav)] = (ev.t_s, time.time())
 
     def _on_alive(self, key: str, alive: bool) -> None:
         uav = keys.uav_of(key)
@@ -132,17 +142,22 @@ class WorldShell:
             return bool(pred())
 
     def _new_event(self, kind: str, uav: int, t_s: float) -> None:
-        self.events.append({"kind": kind, "uav": uav, "t": t_s, "detected_t": None, "reconfigured_t": None})
-        self.events_wall.append(
-            {
-                "kind": kind,
-                "uav": uav,
-                "t": t_s,
-                "noticed_unix_s": time.time(),
-                "detected_unix_s": None,
-                "reconfigured_unix_s": None,
-            }
-        )
+        ev: dict[str, Any] = {"kind": kind, "uav": uav, "t": t_s, "detected_t": None, "reconfigured_t": None}
+        wall: dict[str, Any] = {"kind": kind, "uav": uav, "t": t_s, "noticed_unix_s": time.time()}
+        wall |= {"detected_unix_s": None, "reconfigured_unix_s": None}
+        with self.cv:
+            early = self.early.pop((kind, uav), None)
+            if early is not None:  # the ground station saw it first; its topology may be in already
+                ev["detected_t"], wall["detected_unix_s"] = early
+                topo = self.sim.topology
+                if (
+                    topo is not None
+                    and topo.t_s >= early[0] - 1e-9
+                    and (kind == "uav_lost") != (uav in topo.uavs)
+                ):
+                    ev["reconfigured_t"], wall["reconfigured_unix_s"] = topo.t_s, self.topology_wall
+            self.events.append(ev)
+            self.events_wall.append(wall)
         self.bus.publish(keys.event(self.cfg.run), Event(kind=kind, t_s=t_s, uav=uav))
 
     def live_at(self, k: int) -> list[int]:
