@@ -45,17 +45,25 @@ def c_bar_db(base: np.ndarray, uav: np.ndarray, target: np.ndarray, eps_c_db: fl
     return float(vals.max() + eps_c_db) if vals.size else float(eps_c_db)
 
 
-def _reachable(adj: np.ndarray) -> np.ndarray:
-    """(L,) bool: node K−1 is reachable from node 0 in each boolean adjacency matrix adj (L, K, K)."""
+def reached_from(adj: np.ndarray, start: int) -> np.ndarray:
+    """(L, K) bool: the nodes reachable from node `start` in each boolean adjacency matrix adj (L, K, K)."""
     n_t, k, _ = adj.shape
     reach = np.zeros((n_t, k), dtype=bool)
-    reach[:, 0] = True
+    if k == 0:
+        return reach
+    reach[:, start] = True
     for _ in range(k):
         new = reach | np.einsum("lk,lkj->lj", reach, adj)
         if (new == reach).all():
             break
         reach = new
-    return reach[:, k - 1] if k else np.zeros(n_t, dtype=bool)
+    return reach
+
+
+def _reachable(adj: np.ndarray) -> np.ndarray:
+    """(L,) bool: node K−1 is reachable from node 0 in each boolean adjacency matrix adj (L, K, K)."""
+    n_t, k, _ = adj.shape
+    return reached_from(adj, 0)[:, k - 1] if k else np.zeros(n_t, dtype=bool)
 
 
 def capacities(table: LossTable, rule: str = "paper", eps_c_db: float = 1.0) -> Capacities:

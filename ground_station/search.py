@@ -17,6 +17,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.csgraph import maximum_flow
 
+from ground_station.capacity import reached_from
 from ground_station.flows import cancel_opposite, decompose
 
 INT_SPAN = 1 << 30  # the largest possible flow value maps below this integer
@@ -54,11 +55,10 @@ class SetFlow:
             self.edges.append((src[keep], dst[keep].astype(np.int32), w[keep]))
         # a UAV no base → target path of a graph passes through never changes its max-flow: members are
         # masked to the useful ones, so the memo answers every move of a useless UAV for free
-        self.useful = (
-            np.stack([_on_some_path(c > 0) for c in cap]) if self.n_t else np.zeros((0, self.k - 2), bool)
-        )
+        self.useful = _on_some_path(cap > 0)
         self.evaluations = 0  # max-flows computed (memo hits are free)
         self._memo: dict[tuple[int, bytes], int] = {}
+        self._chains: dict[tuple[int, bytes], list[tuple[int, ...]]] = {}
 
     def value(self, l: int, members: np.ndarray) -> int:
         """Scaled max-flow of target l with UAVs members (bool (M,)) in play (memoised)."""
@@ -86,31 +86,29 @@ class SetFlow:
         return g
 
     def chains(self, l: int, members: np.ndarray) -> list[tuple[int, ...]]:
-        """UAV chains (indices 0..M−1) of a path decomposition of target l's max-flow over members."""
-        self.evaluations += 1
-        g = self._graph(l, members)
-        if g is None:
-            return []
-        flow = maximum_flow(g, 0, self.k - 1, method="dinic").flow.toarray().astype(np.float64)
-        paths = decompose(cancel_opposite(np.maximum(flow, 0.0)), 0.5)
-        return [tuple(u - 1 for u in p) for p, _ in paths]
+        """UAV chains (indices 0..M−1) of a path decomposition of target l's max-flow over members
+        (memoised)."""
+        members = members & self.useful[l]
+        key = (l, np.packbits(members).tobytes())
+        got = self._chains.get(key)
+        if got is None:
+            self.evaluations += 1
+            g = self._graph(l, members)
+            got = []
+            if g is not None:
+                flow = maximum_flow(g, 0, self.k - 1, method="dinic").flow.toarray().astype(np.float64)
+                got = [
+                    tuple(u - 1 for u in p) for p, _ in decompose(cancel_opposite(np.maximum(flow, 0.0)), 0.5)
+                ]
+            self._chains[key] = got
+        return got
 
 
 def _on_some_path(adj: np.ndarray) -> np.ndarray:
-    """(K−2,) bool: UAV nodes reachable from node 0 that reach node K−1 in the boolean adjacency adj."""
-    k = adj.shape[0]
-
-    def reach(a: np.ndarray, start: int) -> np.ndarray:
-        seen = np.zeros(k, dtype=bool)
-        seen[start] = True
-        for _ in range(k):
-            new = seen | a[seen].any(axis=0)
-            if (new == seen).all():
-                break
-            seen = new
-        return seen
-
-    return (reach(adj, 0) & reach(adj.T, k - 1))[1 : k - 1]
+    """(L, K−2) bool: UAV nodes reachable from node 0 that reach node K−1, per boolean adjacency (L, K, K)."""
+    k = adj.shape[1]
+    both = reached_from(adj, 0) & reached_from(adj.transpose(0, 2, 1), k - 1)
+    return both[:, 1 : k - 1]
 
 
 def _key(v: np.ndarray) -> tuple[int, ...]:
