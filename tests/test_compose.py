@@ -10,10 +10,10 @@ from __future__ import annotations
 import json
 import os
 import re
+import selectors
 import shutil
 import subprocess
 import time
-from collections.abc import Callable
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -65,13 +65,31 @@ def unix_s(stamp: str) -> float:
     return datetime.fromisoformat(f"{m.group(1)}.{frac}+00:00").timestamp()
 
 
-def wait_until(pred: Callable[[], bool], timeout_s: float, what: str, poll_s: float = 0.2) -> None:
-    """Poll pred until it holds; fail loudly after timeout_s."""
+def wait_for_line(cid: str, text: str, timeout_s: float) -> None:
+    """Follow a container's output (`docker logs -f`) until a line holds text; fail loudly if the
+    deadline passes or the output ends (the container stopped) first."""
+    p = subprocess.Popen(
+        ["docker", "logs", "-f", cid], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    )
+    assert p.stdout is not None
+    seen: list[str] = []
     deadline = time.monotonic() + timeout_s
-    while not pred():
-        if time.monotonic() > deadline:
-            raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {what}")
-        time.sleep(poll_s)
+    try:
+        with selectors.DefaultSelector() as sel:
+            sel.register(p.stdout, selectors.EVENT_READ)
+            while True:
+                left = deadline - time.monotonic()
+                if left <= 0 or not sel.select(timeout=left):
+                    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {text!r}")
+                line = p.stdout.readline()
+                if not line:
+                    raise AssertionError(f"output ended before {text!r}:\n{''.join(seen[-40:])}")
+                seen.append(line)
+                if text in line:
+                    return
+    finally:
+        p.kill()
+        p.wait()
 
 
 class Compose:
@@ -114,13 +132,6 @@ class Compose:
         ).stdout
         return dict(json.loads(out))
 
-    def log(self, name: str) -> str:
-        """A service container's output so far."""
-        p = subprocess.run(
-            ["docker", "logs", self.ids[name]], capture_output=True, text=True, timeout=60, check=False
-        )
-        return p.stdout + p.stderr
-
 
 def test_killing_an_agent_container_fails_over(tmp_path: Path) -> None:
     cmd = compose_command()
@@ -137,14 +148,7 @@ def test_killing_an_agent_container_fails_over(tmp_path: Path) -> None:
         c.run("up", "-d")
         c.collect_ids()
 
-        def world_at_kill_time() -> bool:
-            if not c.state("world")["Running"]:
-                raise AssertionError(
-                    f"the world stopped before t={KILL_AFTER_S} s:\n{c.log('world')[-3000:]}"
-                )
-            return f"t={KILL_AFTER_S} s " in c.log("world")
-
-        wait_until(world_at_kill_time, 240.0, f"the world's tick t={KILL_AFTER_S} s")
+        wait_for_line(c.ids["world"], f"t={KILL_AFTER_S} s ", 240.0)
         t_before = time.time()
         c.run("kill", f"uav-{KILLED}")
         t_after = time.time()
@@ -154,12 +158,16 @@ def test_killing_an_agent_container_fails_over(tmp_path: Path) -> None:
         assert t_before - 1.0 <= t_kill <= t_after + 1.0, (t_before, t_kill, t_after)
 
         names = sorted(c.ids)
-        wait_until(
-            lambda: not any(c.state(n)["Running"] for n in names),
-            300.0 / SPEED + 120.0,
-            "every container to exit after the run",
-            poll_s=0.5,
-        )
+        try:  # `docker wait` returns when every container has stopped
+            subprocess.run(
+                ["docker", "wait", *(c.ids[n] for n in names)],
+                capture_output=True,
+                timeout=300.0 / SPEED + 120.0,
+                check=True,
+            )
+        except subprocess.TimeoutExpired:
+            running = [n for n in names if c.state(n)["Running"]]
+            raise AssertionError(f"containers still running after the run: {running}") from None
         codes = {n: c.state(n)["ExitCode"] for n in names}
         assert codes == {n: (137 if n == f"uav-{KILLED}" else 0) for n in names}, codes
         wall = time.monotonic() - t_start
