@@ -38,7 +38,8 @@ def test_sigterm_stops_every_process_with_exit_0_and_complete_files(tmp_path: Pa
         for u in (1, 2, 3, 4):
             la.spawn(f"uav{u}", "agents", *la.common(), "--uav", str(u))
         obs.wait_for(lambda m: isinstance(m, Tick) and m.t_s >= 8.0, 120.0, "tick 8")
-        names = [n for n in la.procs if n != "router"]
+        # agents first: signalled after the world, an agent may end on the world's final tick instead
+        names = sorted((n for n in la.procs if n != "router"), key=lambda n: (not n.startswith("uav"), n))
         for n in names:
             os.killpg(la.procs[n].popen.pid, signal.SIGTERM)
         codes = {}

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import atexit
 import logging
 import queue
 import signal
@@ -74,8 +75,12 @@ def stop_on_signals(on_stop: Callable[[], None] | None = None) -> threading.Even
         if on_stop is not None:
             on_stop()
 
-    for sig in (signal.SIGTERM, signal.SIGINT):
+    sigs = (signal.SIGTERM, signal.SIGINT)
+    for sig in sigs:
         signal.signal(sig, handler)
+    # once the shell is exiting anyway, ignore them: Python restores the default action while it shuts
+    # down, so a SIGTERM arriving after a clean end (say, just after the final tick) would kill it (-15)
+    atexit.register(lambda: [signal.signal(sig, signal.SIG_IGN) for sig in sigs])
     return stop
 
 
