@@ -1,6 +1,6 @@
 """Edge capacities of the graphs (31)–(33): h = c̄ − ĉ (29) with c̄ from the LP (30), in dB of margin.
 
-Two rules, both from the same (29):
+Three rules, all from the same (29):
 
 - ``"paper"``: every link gets h = c̄ − ĉ > 0, exactly as the paper (the reference's default).
 - ``"limits"`` (production's default): for target l, if some chain base → … → target exists whose every
@@ -9,6 +9,16 @@ Two rules, both from the same (29):
   exists the target's graph keeps the paper's capacities (best effort: the MPC's slacks then pull the
   UAVs towards feasibility). The lower bound c_{i-j} is a separation constraint for the MPC, not a
   radio limit, and does not change capacities.
+- ``"margin"`` (the system's default, DESIGN §5): as "limits", but (29) takes each hop's own limit
+  plus a fixed B in place of the one c̄ of (30): h = max(0, c̄_hop − r + B − ĉ). Under (30) the worst
+  link in the air sets c̄ for every hop (a terrain-blocked UAV–target link lifts it to ~200 dB), so a
+  hop 0.3 dB inside its limit and one 10 dB inside get nearly the same capacity and (34) cannot see
+  that a target hangs on a marginal chain; with per-hop limits a chain's flow is B plus its margin.
+  A hop more than B beyond its limit gets nothing (a link no UAV can bring within limit is not
+  chased).
+
+The reserve r (``reserve_db``, 0 by default) makes "within its limit" mean ĉ ≤ limit − r: room for
+fading, so that a chain that shadowing breaks most of the time does not count as one within limits.
 
 Links with +inf loss (no link) get capacity 0 under both rules and are left out of c̄.
 Reference and production consume the same capacity arrays, so their equivalence holds rule by rule.
@@ -22,7 +32,7 @@ import numpy as np
 
 from ground_station.model import LossTable
 
-RULES = ("paper", "limits")
+RULES = ("paper", "limits", "margin")
 
 
 @dataclass(frozen=True, eq=False)
@@ -66,8 +76,18 @@ def _reachable(adj: np.ndarray) -> np.ndarray:
     return reached_from(adj, 0)[:, k - 1] if k else np.zeros(n_t, dtype=bool)
 
 
-def capacities(table: LossTable, rule: str = "paper", eps_c_db: float = 1.0) -> Capacities:
-    """Capacities (29) of every target's graph (31)–(33) under `rule` ("paper" or "limits"), dB."""
+def capacities(
+    table: LossTable,
+    rule: str = "paper",
+    eps_c_db: float = 1.0,
+    offset_db: float = 40.0,
+    reserve_db: float = 0.0,
+) -> Capacities:
+    """Capacities (29) of every target's graph (31)–(33) under `rule` ("paper", "limits", "margin"), dB.
+
+    reserve_db r: a hop is within its limit when ĉ ≤ limit − r (room for fading); offset_db: the
+    "margin" rule's B in h = max(0, limit − r + B − ĉ).
+    """
     if rule not in RULES:
         raise ValueError(f"unknown capacity rule {rule!r}; expected one of {RULES}")
     if not np.isfinite(eps_c_db) or eps_c_db <= 0:
@@ -79,20 +99,25 @@ def capacities(table: LossTable, rule: str = "paper", eps_c_db: float = 1.0) -> 
     h = np.zeros((k, k))
     ok = np.zeros((k, k), dtype=bool)
     off = ~np.eye(m, dtype=bool)
-    h[0, 1 : m + 1] = cb - base
+    # the c̄ of (29) per hop: (30)'s one value, or (margin rule) each hop's own limit − r + B
+    shift = offset_db - reserve_db if rule == "margin" else None
+    top_base = table.base_limit_db + shift if shift is not None else np.full(m, cb)
+    top_uav = table.uav_limit_db + shift if shift is not None else np.full((m, m), cb)
+    top_target = table.target_limit_db + shift if shift is not None else np.full(table.target_db.shape, cb)
+    h[0, 1 : m + 1] = top_base - base
     # "within its limit" is judged on the approximate (model) loss: an instantaneous fade lowers a hop's
     # capacity through the measured loss, but does not take the hop out of the engineer's set
-    ok[0, 1 : m + 1] = table.base_db <= table.base_limit_db
-    h[1 : m + 1, 1 : m + 1] = np.where(off, cb - uav, 0.0)
-    ok[1 : m + 1, 1 : m + 1] = off & (table.uav_db <= table.uav_limit_db)
+    ok[0, 1 : m + 1] = table.base_db <= table.base_limit_db - reserve_db
+    h[1 : m + 1, 1 : m + 1] = np.where(off, top_uav - uav, 0.0)
+    ok[1 : m + 1, 1 : m + 1] = off & (table.uav_db <= table.uav_limit_db - reserve_db)
     cap = np.repeat(h[None], n_t, axis=0)
     within = np.repeat(ok[None], n_t, axis=0)
-    cap[:, 1 : m + 1, k - 1] = (cb - target).T
-    within[:, 1 : m + 1, k - 1] = (table.target_db <= table.target_limit_db).T
+    cap[:, 1 : m + 1, k - 1] = np.broadcast_to(top_target - target, target.shape).T
+    within[:, 1 : m + 1, k - 1] = (table.target_db <= table.target_limit_db - reserve_db).T
     cap[~np.isfinite(cap)] = 0.0  # +inf loss: no link
     cap = np.maximum(cap, 0.0)
     within &= cap > 0
     chain = _reachable(within)
-    if rule == "limits":
+    if rule in ("limits", "margin"):
         cap = np.where(chain[:, None, None] & ~within, 0.0, cap)
     return Capacities(cap=cap, c_bar_db=cb, within=within, chain_within_limits=chain, rule=rule)

@@ -100,10 +100,13 @@ def reconfigure(
     absent_pairs: bool = False,
     max_nodes: int = 200,
     lost: Sequence[int] = (),
+    offset_db: float = 40.0,
+    reserve_db: float = 0.0,
 ) -> Topology:
     """One run of steps 2–7 on a loss table (dB): the new topology (Ψ^l, φ, ξ, paths, flows, (34)).
 
-    rule: capacity rule ("paper" (29), the reference's default; "limits", production's default);
+    rule: capacity rule ("paper" (29), the reference's default; "limits", production's default;
+    "margin"; see ground_station.capacity, with its offset_db B and reserve_db r);
     epsilon: step 7's switching threshold ε (dB of flow); eps_c_db: ε_c of (30); priority: target
     indices, highest first (default 0, 1, …); absent_pairs: the reference also enumerates graphs
     without an edge on a pair (3^(M(M−1)/2)); max_nodes: production's MILP node budget; lost: UAV
@@ -115,7 +118,7 @@ def reconfigure(
         raise ValueError("epsilon must be a finite number ≥ 0")
     m, n_t = table.m, table.n_targets
     rule = rule or ("paper" if algorithm == "reference" else "limits")
-    caps = capacities(table, rule, eps_c_db)
+    caps = capacities(table, rule, eps_c_db, offset_db, reserve_db)
     cap = caps.cap
     order = list(range(n_t)) if priority is None else [int(p) for p in priority]
     if sorted(order) != list(range(n_t)):

@@ -156,7 +156,16 @@ class GroundStation:
                 self.members = set()
             return dec
         table = self.loss_table(tick, sorted(live))
-        topo = reconfigure(table, self.current, epsilon=rc.epsilon, eps_c_db=rc.epsilon_c, lost=tuple(lost))
+        topo = reconfigure(
+            table,
+            self.current,
+            epsilon=rc.epsilon,
+            eps_c_db=rc.epsilon_c,
+            lost=tuple(lost),
+            rule=rc.capacity_rule,
+            offset_db=rc.margin_offset_db,
+            reserve_db=rc.reserve_db,
+        )
         if not reasons:  # only the idle check: publish if an idle UAV now adds flow somewhere
             self.idle_t = tick.t_s
             if not any(topo.switched):

@@ -7,6 +7,7 @@ import json
 import pytest
 from conftest import require_splat
 
+from uavrelay.bench.service import with_seed
 from uavrelay.cli import main
 
 
@@ -33,3 +34,23 @@ def test_mpc_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
     )
     assert "p99" in cases["step"] and cases["step"]["kept_links"] == 3
     assert cases["P0 vs sum Pi"]["metric"] == "cost_gap_pct"
+
+
+def test_service_bench_seeds_the_scenario_text() -> None:
+    text = '# c\nname = "x"\nseed = 1  # fixed\n\n[clock]\nseed_like = 3\n'
+    out = with_seed(text, 7)
+    assert out.startswith("seed = 7\n") and out.count("seed = ") == 1
+    assert "seed_like = 3" in out and "[clock]" in out
+    assert "seed = 4\n" in with_seed("[a]\nb = 1\n", 4)
+
+
+def test_service_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
+    """Plumbing only (one seed, 40 s of scenario 1): the rows and their goal counts."""
+    assert main(["bench", "service", "--json", "--quick"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    rows = [r for r in rep["results"] if r["metric"] == "served_fraction_since_first"]
+    assert {r["case"] for r in rows} == {"paper_scenario1/T1", "paper_scenario1/T2"}
+    for r in rows:
+        assert 0.0 <= r["min"] <= r["median"] <= r["max"] <= 1.0 and r["seeds"] == [1]
+        assert r["runs_meeting_goal"] == sum(f >= r["goal"] for f in r["per_seed"])
+    assert with_seed("[a]\nseed = 2\n", 5) == "seed = 5\n[a]\nseed = 2\n"  # a table's own key is left alone

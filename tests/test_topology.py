@@ -92,7 +92,7 @@ def small_table(rng: np.random.Generator, m: int, n_t: int) -> LossTable:
     seed=st.integers(0, 2**32 - 1),
     m=st.integers(0, 4),
     n_t=st.integers(1, 3),
-    rule=st.sampled_from(["paper", "limits"]),
+    rule=st.sampled_from(["paper", "limits", "margin"]),
 )
 def test_properties_production(seed: int, m: int, n_t: int, rule: str) -> None:
     table = small_table(np.random.default_rng(seed), m, n_t)
@@ -117,7 +117,7 @@ def test_reference_and_production_agree(capsys: pytest.CaptureFixture[str]) -> N
     for n in range(N_AGREEMENT):
         m = int(rng.choice([1, 2, 3, 4, 5], p=[0.15, 0.25, 0.3, 0.25, 0.05]))
         n_t = int(rng.integers(1, 4))
-        rule = "paper" if n % 2 == 0 else "limits"
+        rule = ("paper", "limits", "margin")[n % 3]
         table = small_table(rng, m, n_t)
         ref = reconfigure(table, algorithm="reference", rule=rule)
         prod = reconfigure(table, algorithm="production", rule=rule, max_nodes=100_000)

@@ -6,11 +6,17 @@ import argparse
 import json
 import sys
 
-from uavrelay.bench import mpc, propagation, topology
+from uavrelay.bench import mpc, propagation, service, topology
 from uavrelay.bench import run as run_bench
 from uavrelay.bench.common import format_table, report
 
-BENCHES = {"propagation": propagation.run, "mpc": mpc.run, "topology": topology.run, "run": run_bench.run}
+BENCHES = {
+    "propagation": propagation.run,
+    "mpc": mpc.run,
+    "topology": topology.run,
+    "run": run_bench.run,
+    "service": service.run,
+}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
