@@ -9,18 +9,19 @@ Three rules, all from the same (29):
   exists the target's graph keeps the paper's capacities (best effort: the MPC's slacks then pull the
   UAVs towards feasibility). The lower bound c_{i-j} is a separation constraint for the MPC, not a
   radio limit, and does not change capacities.
-- ``"margin"`` (the system's default, DESIGN §5): as "limits", but (29) takes each hop's own limit
-  plus a fixed B in place of the one c̄ of (30): h = max(0, c̄_hop − r + B − ĉ). Under (30) the worst
-  link in the air sets c̄ for every hop (a terrain-blocked UAV–target link lifts it to ~200 dB), so a
-  hop 0.3 dB inside its limit and one 10 dB inside get nearly the same capacity and (34) cannot see
-  that a target hangs on a marginal chain; with per-hop limits a chain's flow is B plus its margin.
+- ``"margin"`` (the running system's default; our rule, beyond the paper): as "limits", but (29)
+  takes each hop's own limit plus a fixed B in place of the one c̄ of (30):
+  h = max(0, c̄_hop − r + B − ĉ). Under (30) the worst link in the air sets c̄ for every hop (a
+  terrain-blocked UAV–target link lifts it to ~200 dB), so a hop 0.3 dB inside its limit and one
+  10 dB inside get nearly the same capacity and (34) cannot see that a target hangs on a marginal
+  chain; with per-hop limits a chain's flow is B plus its margin.
   A hop more than B beyond its limit gets nothing (a link no UAV can bring within limit is not
   chased).
 
 The reserve r (``reserve_db``, 0 by default) makes "within its limit" mean ĉ ≤ limit − r: room for
 fading, so that a chain that shadowing breaks most of the time does not count as one within limits.
 
-Links with +inf loss (no link) get capacity 0 under both rules and are left out of c̄.
+Links with +inf loss (no link) get capacity 0 under every rule and are left out of c̄.
 Reference and production consume the same capacity arrays, so their equivalence holds rule by rule.
 """
 
