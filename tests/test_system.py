@@ -12,6 +12,7 @@ import pytest
 from system_util import SystemRun
 
 from uavrelay import keys
+from uavrelay.diagnose import diagnose
 from uavrelay.launcher import run as launch_run
 from uavrelay.messages import Event, Tick, TopologyMsg
 
@@ -44,6 +45,13 @@ def test_lockstep_runs_are_identical(tmp_path: Path) -> None:
         "speed_mps": pytest.approx(0, abs=1e-6),
         "accel_mps2": pytest.approx(0, abs=1e-6),
     }
+    # the outage diagnosis counts the same service as the world's metric
+    why = diagnose(tmp_path / "a", Path("scenarios/paper_scenario1.toml"))["targets"]
+    for name, t in s["targets"].items():
+        if t["first_served_t"] is None:
+            continue
+        ticks = why[name]["ticks"]
+        assert ticks["served"] / sum(ticks.values()) == pytest.approx(t["served_fraction_since_first"])
 
 
 def test_kill_9_of_an_agent_in_realtime(tmp_path: Path) -> None:

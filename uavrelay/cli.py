@@ -10,7 +10,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from uavrelay import compose, launcher, pathloss_cli
+from uavrelay import compose, diagnose, launcher, pathloss_cli
 from uavrelay.bench import cli as bench_cli
 
 
@@ -34,6 +34,9 @@ def build_parser() -> argparse.ArgumentParser:
     f.add_argument("run_dir", type=Path, help="run directory (holds trajectories.csv, summary.json)")
     f.add_argument("--scenario", type=Path, default=None, help="its scenario (default DIR/scenario.toml)")
     f.set_defaults(func=figures)
+    d = sub.add_parser("diagnose", help="why each target went unserved in a finished run (JSON)")
+    diagnose.add_arguments(d)
+    d.set_defaults(func=diagnose.main)
     v = sub.add_parser("view", help="open a run's recording.rrd in the Rerun viewer")
     v.add_argument("run_dir", type=Path, help="run directory (holds recording.rrd)")
     v.set_defaults(func=view)
