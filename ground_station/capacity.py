@@ -9,7 +9,7 @@ Three rules, all from the same (29):
   exists the target's graph keeps the paper's capacities (best effort: the MPC's slacks then pull the
   UAVs towards feasibility). The lower bound c_{i-j} is a separation constraint for the MPC, not a
   radio limit, and does not change capacities.
-- ``"margin"`` (the running system's default; our rule, beyond the paper): as "limits", but (29)
+- ``"margin"`` (our rule, beyond the paper; `reconfiguration.capacity_rule`): as "limits", but (29)
   takes each hop's own limit plus a fixed B in place of the one c̄ of (30):
   h = max(0, c̄_hop − r + B − ĉ). Under (30) the worst link in the air sets c̄ for every hop (a
   terrain-blocked UAV–target link lifts it to ~200 dB), so a hop 0.3 dB inside its limit and one

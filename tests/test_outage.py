@@ -41,3 +41,11 @@ def test_counts_start_at_first_service() -> None:
     good = {"base|uav1": 100.0, "target0|uav1": 100.0}
     ticks = [(0.0, one, POS, bad), (1.0, [], POS, good), (2.0, one, POS, good), (3.0, one, POS, bad)]
     assert outage_causes(ticks, 1, LIMITS, model(100.0)) == [{"fade/1relay": 1, "served": 1}]
+
+
+def test_diagnose_names_a_missing_run_in_one_line(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from uavrelay.cli import main
+
+    assert main(["diagnose", str(tmp_path), "--scenario", "scenarios/paper_scenario1.toml"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("uavrelay diagnose: error:") and "summary.json" in err and "\n" not in err

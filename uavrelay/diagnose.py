@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import csv
 import json
+import sys
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
@@ -67,6 +68,11 @@ def diagnose(run_dir: Path, scenario: Path | None = None) -> dict[str, Any]:
 
 
 def main(args: argparse.Namespace) -> int:
-    """Print the diagnosis as JSON; returns 0."""
-    print(json.dumps(diagnose(args.run_dir, args.scenario), indent=1))
+    """Print the diagnosis as JSON; returns 0, or 2 with a one-line error for a bad scenario or run."""
+    try:
+        report = diagnose(args.run_dir, args.scenario)
+    except (OSError, ValueError, KeyError) as exc:  # ScenarioError is a ValueError
+        print(f"uavrelay diagnose: error: {exc}", file=sys.stderr)
+        return 2
+    print(json.dumps(report, indent=1))
     return 0

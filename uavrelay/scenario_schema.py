@@ -380,9 +380,9 @@ class ReconfigurationSpec:
     fade_trigger: bool = True
     fade_margin_db: float = checked(6.0, ge=0.0)  # a fade: measured − predicted above this (4σ of shadowing)
     idle_check_s: float = checked(5.0, gt=0.0)  # how often to test whether an idle UAV now adds flow
-    capacity_rule: str = checked("margin", choices=("paper", "limits", "margin"))  # ground_station.capacity
+    capacity_rule: str = checked("limits", choices=("paper", "limits", "margin"))  # ground_station.capacity
     margin_offset_db: float = checked(40.0, gt=0.0)  # the "margin" rule's B: h = limit − r + B − loss
-    reserve_db: float = checked(2.0, ge=0.0)  # r: within its limit when loss ≤ limit − r (1.3σ of 1.5 dB)
+    reserve_db: float = checked(0.0, ge=0.0)  # r: within its limit when loss ≤ limit − r (2 with "margin")
 
 
 @dataclass(frozen=True)
