@@ -46,11 +46,11 @@ def test_service_bench_seeds_the_scenario_text() -> None:
 
 def test_service_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
     """Plumbing only (one seed, 40 s of scenario 1): the rows and their goal counts."""
-    assert main(["bench", "service", "--json", "--quick"]) == 0
+    assert main(["bench", "service", "--json", "--quick", "--first-seed", "6"]) == 0
     rep = json.loads(capsys.readouterr().out)
     rows = [r for r in rep["results"] if r["metric"] == "served_fraction_since_first"]
     assert {r["case"] for r in rows} == {"paper_scenario1/T1", "paper_scenario1/T2"}
     for r in rows:
-        assert 0.0 <= r["min"] <= r["median"] <= r["max"] <= 1.0 and r["seeds"] == [1]
+        assert 0.0 <= r["min"] <= r["median"] <= r["max"] <= 1.0 and r["seeds"] == [6]
         assert r["runs_meeting_goal"] == sum(f >= r["goal"] for f in r["per_seed"])
     assert with_seed("[a]\nseed = 2\n", 5) == "seed = 5\n[a]\nseed = 2\n"  # a table's own key is left alone

@@ -25,11 +25,15 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     p.add_argument("--runs", type=int, default=5, help="timed repeats per case")
     p.add_argument("--quick", action="store_true", help="tiny sizes: checks the plumbing, not the speed")
+    p.add_argument(
+        "--first-seed", type=int, default=1, help="service: the first of the --runs seeds (held-out seeds)"
+    )
 
 
 def main(args: argparse.Namespace) -> int:
     """Run the benchmark; JSON on stdout with --json, else a table."""
-    results = BENCHES[args.name](runs=args.runs, quick=args.quick)
+    extra = {"first_seed": args.first_seed} if args.name == "service" else {}
+    results = BENCHES[args.name](runs=args.runs, quick=args.quick, **extra)
     rep = report(args.name, results, quick=bool(args.quick))
     print(json.dumps(rep, indent=1) if args.json else format_table(rep))
     sys.stdout.flush()

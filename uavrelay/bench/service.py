@@ -2,7 +2,8 @@
 
 Issue 5's goal is stated for one seed; the fraction served after first service moves by tens of
 percent from seed to seed (the shadowing decides which marginal chain holds), so this bench runs
-seeds 1 … runs of each scenario and reports, per target, the median and spread of
+seeds first_seed … first_seed + runs − 1 (`--first-seed`, default 1; use fresh seeds to check a
+change tuned on others) of each scenario and reports, per target, the median and spread of
 `served_fraction_since_first` and of first_served_t / straight_flight_s, and how many runs meet the
 goals (≥ 0.9 and ≤ 1.5×).
 """
@@ -42,9 +43,12 @@ def _one(name: str, seed: int, duration: float | None) -> dict[str, Any]:
         return dict(json.loads((out / "summary.json").read_text()))
 
 
-def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
-    """Per scenario and target: served fraction since first service and first-service ratio over seeds."""
-    seeds = [1] if quick else list(range(1, max(1, runs) + 1))
+def run(runs: int = 5, quick: bool = False, first_seed: int = 1) -> list[dict[str, Any]]:
+    """Per scenario and target: served fraction since first service and first-service ratio over seeds.
+
+    Seeds first_seed … first_seed + runs − 1 (one seed with quick).
+    """
+    seeds = [first_seed] if quick else list(range(first_seed, first_seed + max(1, runs)))
     names = NAMES[:1] if quick else NAMES
     duration = 40.0 if quick else None
     out: list[dict[str, Any]] = []
