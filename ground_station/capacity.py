@@ -34,6 +34,7 @@ import numpy as np
 from ground_station.model import LossTable
 
 RULES = ("paper", "limits", "margin")
+MARGIN_OFFSET_DB = 40.0  # the "margin" rule's B (chosen on seeds 1–5 of the paper scenarios, README)
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,7 +82,7 @@ def capacities(
     table: LossTable,
     rule: str = "paper",
     eps_c_db: float = 1.0,
-    offset_db: float = 40.0,
+    offset_db: float = MARGIN_OFFSET_DB,
     reserve_db: float = 0.0,
 ) -> Capacities:
     """Capacities (29) of every target's graph (31)–(33) under `rule` ("paper", "limits", "margin"), dB.
@@ -100,20 +101,20 @@ def capacities(
     h = np.zeros((k, k))
     ok = np.zeros((k, k), dtype=bool)
     off = ~np.eye(m, dtype=bool)
-    # the c̄ of (29) per hop: (30)'s one value, or (margin rule) each hop's own limit − r + B
-    shift = offset_db - reserve_db if rule == "margin" else None
-    top_base = table.base_limit_db + shift if shift is not None else np.full(m, cb)
-    top_uav = table.uav_limit_db + shift if shift is not None else np.full((m, m), cb)
-    top_target = table.target_limit_db + shift if shift is not None else np.full(table.target_db.shape, cb)
-    h[0, 1 : m + 1] = top_base - base
+
+    def top(limit_db: np.ndarray) -> np.ndarray:
+        """The c̄ of (29) for hops with these limits: (30)'s one value, or (margin) limit − r + B."""
+        return limit_db + (offset_db - reserve_db) if rule == "margin" else np.full(limit_db.shape, cb)
+
+    h[0, 1 : m + 1] = top(table.base_limit_db) - base
     # "within its limit" is judged on the approximate (model) loss: an instantaneous fade lowers a hop's
     # capacity through the measured loss, but does not take the hop out of the engineer's set
     ok[0, 1 : m + 1] = table.base_db <= table.base_limit_db - reserve_db
-    h[1 : m + 1, 1 : m + 1] = np.where(off, top_uav - uav, 0.0)
+    h[1 : m + 1, 1 : m + 1] = np.where(off, top(table.uav_limit_db) - uav, 0.0)
     ok[1 : m + 1, 1 : m + 1] = off & (table.uav_db <= table.uav_limit_db - reserve_db)
     cap = np.repeat(h[None], n_t, axis=0)
     within = np.repeat(ok[None], n_t, axis=0)
-    cap[:, 1 : m + 1, k - 1] = np.broadcast_to(top_target - target, target.shape).T
+    cap[:, 1 : m + 1, k - 1] = (top(table.target_limit_db) - target).T
     within[:, 1 : m + 1, k - 1] = (table.target_db <= table.target_limit_db - reserve_db).T
     cap[~np.isfinite(cap)] = 0.0  # +inf loss: no link
     cap = np.maximum(cap, 0.0)

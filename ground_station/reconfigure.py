@@ -24,7 +24,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from ground_station.capacity import capacities
+from ground_station.capacity import MARGIN_OFFSET_DB, capacities
 from ground_station.flows import (
     PathFlow,
     cancel_opposite,
@@ -100,7 +100,7 @@ def reconfigure(
     absent_pairs: bool = False,
     max_nodes: int = 200,
     lost: Sequence[int] = (),
-    offset_db: float = 40.0,
+    offset_db: float = MARGIN_OFFSET_DB,
     reserve_db: float = 0.0,
 ) -> Topology:
     """One run of steps 2–7 on a loss table (dB): the new topology (Ψ^l, φ, ξ, paths, flows, (34)).

@@ -95,9 +95,7 @@ class GroundStation:
         for entry in self.msg.paths:
             l, uavs = int(entry[0]), [int(u) for u in entry[1]]
             for a, b, kind in chain_hops(uavs, l):
-                lim = {"base": self.limits.base_max_db, "uav": self.limits.uav_max_db}.get(
-                    kind, self.limits.target_max_db[l]
-                )
+                lim = self.limits.of(kind, l)
                 name = link_name(a, b)
                 if tick.measured_db.get(name, -np.inf) > lim:
                     hops[name] = (a, b, lim)

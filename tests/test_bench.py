@@ -42,6 +42,7 @@ def test_service_bench_seeds_the_scenario_text() -> None:
     assert out.startswith("seed = 7\n") and out.count("seed = ") == 1
     assert "seed_like = 3" in out and "[clock]" in out
     assert "seed = 4\n" in with_seed("[a]\nb = 1\n", 4)
+    assert with_seed("[a]\nseed = 2\n", 5) == "seed = 5\n[a]\nseed = 2\n"  # a table's own key is left alone
 
 
 def test_service_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
@@ -53,4 +54,3 @@ def test_service_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
     for r in rows:
         assert 0.0 <= r["min"] <= r["median"] <= r["max"] <= 1.0 and r["seeds"] == [6]
         assert r["runs_meeting_goal"] == sum(f >= r["goal"] for f in r["per_seed"])
-    assert with_seed("[a]\nseed = 2\n", 5) == "seed = 5\n[a]\nseed = 2\n"  # a table's own key is left alone

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -15,15 +17,7 @@ def _with_target_loss(t: LossTable, i: int, l: int, db: float) -> LossTable:
     """A copy of t where the loss UAV i – target l is db."""
     tgt = t.target_db.copy()
     tgt[i, l] = db
-    return loss_table(
-        t.base_db,
-        t.uav_db,
-        tgt,
-        base_limit_db=t.base_limit_db,
-        uav_limit_db=t.uav_limit_db,
-        uav_min_db=t.uav_min_db,
-        target_limit_db=t.target_limit_db,
-    )
+    return dataclasses.replace(t, target_db=tgt)
 
 
 @settings(max_examples=60, deadline=None)

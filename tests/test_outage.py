@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from world.metrics import HopLimits
-from world.outage import classify_tick, outage_causes
+from world.outage import LossFn, classify_tick, outage_causes
 
 LIMITS = HopLimits(110.0, 105.0, (108.0,))
 POS = {
@@ -16,7 +16,7 @@ POS = {
 }
 
 
-def model(db: float):  # type: ignore[no-untyped-def]
+def model(db: float) -> LossFn:
     """A model loss function giving db on every link."""
     return lambda tx, rx: np.full(len(tx), db)
 

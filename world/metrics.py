@@ -22,6 +22,10 @@ class HopLimits:
     uav_max_db: float
     target_max_db: tuple[float, ...]
 
+    def of(self, kind: str, target: int) -> float:
+        """The limit (dB) of a hop of kind "base" | "uav" | "target" in a chain to target index `target`."""
+        return {"base": self.base_max_db, "uav": self.uav_max_db}.get(kind, self.target_max_db[target])
+
 
 def chain_hops(path: list[int], target: int) -> list[tuple[str, str, str]]:
     """Hops (a, b, kind) of the chain base → uav… → target (UAV ids, target index)."""
@@ -40,8 +44,7 @@ def served(
             continue
         ok = True
         for a, b, kind in chain_hops(uavs, l):
-            lim = {"base": limits.base_max_db, "uav": limits.uav_max_db}.get(kind, limits.target_max_db[l])
-            if loss.get(link_name(a, b), np.inf) > lim:
+            if loss.get(link_name(a, b), np.inf) > limits.of(kind, l):
                 ok = False
                 break
         if ok:

@@ -37,8 +37,7 @@ def classify_tick(
             continue
         worst = np.inf
         for a, b, kind in chain_hops(uavs, l):
-            lim = {"base": limits.base_max_db, "uav": limits.uav_max_db}.get(kind, limits.target_max_db[l])
-            worst = min(worst, lim - faded_db.get(link_name(a, b), np.inf))
+            worst = min(worst, limits.of(kind, l) - faded_db.get(link_name(a, b), np.inf))
         if best is None or worst > best[0]:
             best = (worst, uavs)
     if best is None:
@@ -48,12 +47,7 @@ def classify_tick(
     hops = chain_hops(best[1], target)
     tx = np.array([node_pos[a] for a, _, _ in hops])
     rx = np.array([node_pos[b] for _, b, _ in hops])
-    lims = np.array(
-        [
-            {"base": limits.base_max_db, "uav": limits.uav_max_db}.get(kind, limits.target_max_db[target])
-            for _, _, kind in hops
-        ]
-    )
+    lims = np.array([limits.of(kind, target) for _, _, kind in hops])
     model_ok = bool((lims - loss_db(tx, rx) >= 0).all())
     return f"{'fade' if model_ok else 'placement'}/{len(best[1])}relay"
 
