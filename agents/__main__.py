@@ -226,7 +226,10 @@ def main(argv: list[str] | None = None) -> int:
             assert own is not None
             topo = adopted(tick)
             goals = goals_from_topology(scn, args.uav, topo, tick, world.model)
-            res = planner.step(UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev)
+            slot = topo.slot_of(args.uav) if topo is not None and goals else None
+            res = planner.step(
+                UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev, slot
+            )
             prev = res
             v = res.v_apply_mps
             pos = np.asarray(own.pos_enu_m) + scn.clock.tick_s * v

@@ -119,9 +119,9 @@ class MpcPlanner:
         """Clock reading in seconds, or 0 without a clock."""
         return self.clock() if self.clock is not None else 0.0
 
-    def qp_for(self, goals: list[LinkGoal]) -> SubproblemQP:
+    def qp_for(self, goals: list[LinkGoal], slot: bool = False) -> SubproblemQP:
         """The QP for this link layout: reused while the layout (topology) is unchanged, else rebuilt."""
-        layout = QpLayout.of(goals, self.settings.horizon)
+        layout = QpLayout.of(goals, self.settings.horizon, slot)
         if self._qp is None or self._qp.layout != layout:
             self._qp = SubproblemQP(layout, self.limits, self.airspace, self.settings)
             self.builds += 1
@@ -179,14 +179,21 @@ class MpcPlanner:
         loss = self.model.loss_db(np.concatenate(tx), np.concatenate(rx))
         return [loss[i * n : (i + 1) * n] for i in range(len(goals))]
 
-    def step(self, state: UavState, goals: list[LinkGoal], prev: MpcResult | None = None) -> MpcResult:
-        """Plan from the current state for the links to keep; never raises for a failed solve."""
+    def step(
+        self,
+        state: UavState,
+        goals: list[LinkGoal],
+        prev: MpcResult | None = None,
+        slot: FloatArray | None = None,
+    ) -> MpcResult:
+        """Plan from the state for the links to keep (and a slot (3,), ENU m); never raises on failure."""
         t0 = self._tick()
         terrain, planes, timings = self.linearise(state, goals)
-        qp = self.qp_for(goals)
+        use_slot = slot is not None and self.settings.slot_weight > 0
+        qp = self.qp_for(goals, use_slot)
         pos = np.asarray(state.pos_enu_m, dtype=np.float64)
         v_prev = np.asarray(state.vel_prev_mps, dtype=np.float64)
-        G, h_l, h_u = qp.rows(pos, v_prev, terrain, planes, goals)
+        G, h_l, h_u = qp.rows(pos, v_prev, terrain, planes, goals, slot if use_slot else None)
         t1 = self._tick()
         try:
             sol = qp.solve(G, h_l, h_u)

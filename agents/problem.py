@@ -96,6 +96,8 @@ class MpcSettings:
         "lower"  # plane for the UAV–UAV lower bound: "lower" (conservative) or "upper" (paper)
     )
     lower_slack_max_db: float = 20.0  # bound on the UAV–UAV lower-bound slack (paper: 20 dB)
+    slot_weight: float = 0.02  # cost per m of the plan's end outside its slot's box (agents/qp.py)
+    slot_radius_m: float = 25.0  # half-side of the slot's box (m)
 
     def alpha_for(self, limits: UavLimits) -> float:
         """α_i = 0.1 / v_max,i² unless overridden."""

@@ -7,7 +7,9 @@ the slacks. Positions are p_k = p_0 + T_S Σ_{j<k} v_j (2), k = 1 … N. Rows (h
 - airspace (6): x_min − q_x ≤ x_k ≤ x_max + q_x, the same for y, and
   ĥ_terr(p_k) + Δh − q_z ≤ z_k ≤ z̄ + q_z with the terrain plane (7);
 - path loss: ĉ(p_k) ≤ c̄ + q for the base (9), targets (14) and UAVs (12), and for UAVs also
-  c − q_lo ≤ ĉ_lo(p_k) with 0 ≤ q_lo ≤ 20 dB.
+  c − q_lo ≤ ĉ_lo(p_k) with 0 ≤ q_lo ≤ 20 dB;
+- with a planned slot s (our extension, "chains" planner): |p_N − s| ≤ r + q_slot per axis, a weak
+  linear pull of the plan's end towards the slot that the loss constraints outweigh.
 
 Velocity bounds (3)–(4) are variable bounds. The matrix structure depends only on the list of links
 (the topology); a tick changes G's plane rows and the bounds, passed to ``DenseSolver.update``.
@@ -34,23 +36,26 @@ class QpLayout:
 
     horizon: int
     links: tuple[tuple[str, str], ...]  # (kind, name)
+    slot: bool = False  # a planned slot pulls the plan's end
 
     @staticmethod
-    def of(links: list[LinkGoal], horizon: int) -> QpLayout:
-        """Layout for a list of link goals; a link named twice is a ValueError."""
+    def of(links: list[LinkGoal], horizon: int, slot: bool = False) -> QpLayout:
+        """Layout for a list of link goals (and a slot); a link named twice is a ValueError."""
         names = [g.name for g in links]
         if len(set(names)) != len(names):
             raise ValueError(f"a link is given twice: {names}")
-        return QpLayout(horizon=horizon, links=tuple((g.kind, g.name) for g in links))
+        return QpLayout(horizon=horizon, links=tuple((g.kind, g.name) for g in links), slot=slot)
 
     @property
     def slack_names(self) -> list[str]:
-        """Slack order: x, y, z, then per link its upper slack (and `<name>_lo` for UAV links)."""
+        """Slack order: x, y, z, per link its upper slack (and `<name>_lo` for UAV links), then `slot`."""
         names = ["x", "y", "z"]
         for kind, name in self.links:
             names.append(name)
             if kind == "uav":
                 names.append(f"{name}_lo")
+        if self.slot:
+            names.append("slot")
         return names
 
 
@@ -95,8 +100,13 @@ class SubproblemQP:
         """P and c of (27) plus the linear exact-penalty term."""
         w = self.settings.weights
         alpha = self.settings.alpha_for(self.limits)
-        quad = np.array([w.airspace_quad if s in ("x", "y", "z") else w.loss_quad for s in self.slacks])
-        lin = np.array([w.airspace_lin if s in ("x", "y", "z") else w.loss_lin for s in self.slacks])
+        st = self.settings
+
+        def weight(s: str, airspace: float, loss: float, slot: float) -> float:
+            return airspace if s in ("x", "y", "z") else (slot if s == "slot" else loss)
+
+        quad = np.array([weight(s, w.airspace_quad, w.loss_quad, 0.0) for s in self.slacks])
+        lin = np.array([weight(s, w.airspace_lin, w.loss_lin, st.slot_weight) for s in self.slacks])
         self.p_diag = np.concatenate([np.full(self.n_v, 2.0 * alpha), 2.0 * quad])
         self.P = np.asfortranarray(np.diag(self.p_diag))
         self.c = np.concatenate([np.zeros(self.n_v), lin])
@@ -115,8 +125,9 @@ class SubproblemQP:
         terrain: Plane,
         planes: list[tuple[Plane, Plane | None]],
         goals: list[LinkGoal],
+        slot: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """(G, h_l, h_u) for the current state, terrain plane and (upper, lower) link planes."""
+        """(G, h_l, h_u) for the current state, terrain plane, (upper, lower) link planes and slot (3,)."""
         n, nv = self.layout.horizon, self.n_v
         a = self.airspace
         dv = self.settings.ts_s * np.asarray(self.limits.accel_mps2, dtype=np.float64)
@@ -172,6 +183,14 @@ class SubproblemQP:
                     np.full(n, goal.min_loss_db - low(pos)),
                     full,
                 )
+        if self.layout.slot:
+            if slot is None:
+                raise ValueError("this layout holds a slot: give its position")
+            r = self.settings.slot_radius_m
+            end = self.lift[-3:]  # p_N − p_0, per axis
+            off = np.asarray(slot, dtype=np.float64) - pos
+            add(end, "slot", -1.0, np.full(3, -INF), off + r)
+            add(end, "slot", 1.0, off - r, np.full(3, INF))
         return np.asfortranarray(np.vstack(blocks)), np.concatenate(lo), np.concatenate(hi)
 
     def solve(self, G: FloatArray, h_l: FloatArray, h_u: FloatArray, *, fresh: bool = False) -> QpSolution:

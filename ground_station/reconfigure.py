@@ -82,6 +82,31 @@ def _reevaluate(
     return v, decompose(cancel_opposite(f), tolerance(cap_l))
 
 
+def _assemble(
+    final: Sequence[Sequence[PathFlow]],
+    shared: Sequence[Sequence[bool]],
+    order: Sequence[int],
+    ids: tuple[int, ...],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, tuple[tuple[Path, ...], ...]]:
+    """Ψ (L, M, M), φ (M,), ξ (M,) and the Path records (UAV ids) of chosen paths (node indices 1..M)."""
+    m, n_t = len(ids), len(final)
+    psi = np.zeros((n_t, m, m), dtype=np.int8)
+    phi = np.zeros(m, dtype=np.int8)
+    xi = np.zeros(m, dtype=np.int64)
+    for l in order:
+        for p, _ in final[l]:
+            phi[p[0] - 1] = 1
+            for a, b in itertools.pairwise(p):
+                psi[l, a - 1, b - 1] = 1
+            if xi[p[-1] - 1] == 0:
+                xi[p[-1] - 1] = m + l + 1
+    paths = tuple(
+        tuple(Path(tuple(ids[u - 1] for u in p), float(v), sh) for (p, v), sh in zip(fl, sl, strict=True))
+        for fl, sl in zip(final, shared, strict=True)
+    )
+    return psi, phi, xi, paths
+
+
 def _uavs(paths: Sequence[PathFlow]) -> set[int]:
     """Node indices (1..M) of the UAVs in a set of paths."""
     return {u for p, _ in paths for u in p}
@@ -170,21 +195,7 @@ def reconfigure(
                     final[l], shared[l] = [(q, v)], [True]
                     relaxed.append(l)
                     break
-    psi = np.zeros((n_t, m, m), dtype=np.int8)
-    phi = np.zeros(m, dtype=np.int8)
-    xi = np.zeros(m, dtype=np.int64)
-    for l in order:
-        for p, _ in final[l]:
-            phi[p[0] - 1] = 1
-            for a, b in itertools.pairwise(p):
-                psi[l, a - 1, b - 1] = 1
-            if xi[p[-1] - 1] == 0:
-                xi[p[-1] - 1] = m + l + 1
-    ids = table.uav_ids
-    paths = tuple(
-        tuple(Path(tuple(ids[u - 1] for u in p), float(v), sh) for (p, v), sh in zip(fl, sl, strict=True))
-        for fl, sl in zip(final, shared, strict=True)
-    )
+    psi, phi, xi, paths = _assemble(final, shared, order, table.uav_ids)
     flow = np.array([sum(p.flow for p in ps) for ps in paths], dtype=np.float64)
     unserved = tuple(l for l in range(n_t) if flow[l] <= tol)
     if dropped:
@@ -200,7 +211,7 @@ def reconfigure(
         reason = f"switched targets {sw}" if sw else "no change"
     version = 1 if current is None else current.version + int(any(switched))
     return Topology(
-        uav_ids=ids,
+        uav_ids=table.uav_ids,
         psi=psi,
         phi=phi,
         xi=xi,
@@ -225,3 +236,75 @@ def reconfigure(
 def cancel_flow_value(edges: np.ndarray) -> float:
     """Value of a flow (K, K) from node 0: its net outflow at the base (dB of margin)."""
     return float(edges[0].sum() - edges[:, 0].sum()) if edges.size else 0.0
+
+
+def from_chains(
+    table: LossTable,
+    chains: Sequence[Sequence[Sequence[int]]],
+    current: Topology | None = None,
+    *,
+    rule: str = "limits",
+    eps_c_db: float = 1.0,
+    offset_db: float = MARGIN_OFFSET_DB,
+    reserve_db: float = 0.0,
+    notes: Sequence[str] = (),
+) -> Topology:
+    """The topology of planned chains: per target a list of chains (UAV ids base → target; none = unserved).
+
+    Chains may share UAVs (a trunk; their Path.shared is True); two targets' chains may not end at the
+    same UAV (ξ is single-valued). Each chain's flow is its bottleneck capacity at the table's
+    (current) positions, 0 while its UAVs still fly to their slots.
+    """
+    m, n_t = table.m, table.n_targets
+    if len(chains) != n_t:
+        raise ValueError(f"chains for {len(chains)} targets, the loss table has {n_t}")
+    caps = capacities(table, rule, eps_c_db, offset_db, reserve_db)
+    index = {uid: i + 1 for i, uid in enumerate(table.uav_ids)}
+    final: list[list[PathFlow]] = []
+    for l, chs in enumerate(chains):
+        final.append([])
+        for ch in chs:
+            nodes = [index[int(u)] for u in ch]
+            if len(set(nodes)) != len(nodes):
+                raise ValueError(f"chain {list(ch)} of target {l} repeats a UAV")
+            if nodes:
+                hops = path_edges(nodes, m + 2)
+                final[l].append((tuple(nodes), float(min(caps.cap[l][a, b] for a, b in hops))))
+    count: dict[int, int] = {}
+    for pf in final:
+        for q, _ in pf:
+            for u in q:
+                count[u] = count.get(u, 0) + 1
+    shared = [[any(count[u] > 1 for u in q) for q, _ in pf] for pf in final]  # a trunk the chains share
+    ends = [{q[-1] for q, _ in pf} for pf in final]
+    if any(ends[a] & ends[b] for a in range(n_t) for b in range(a + 1, n_t)):
+        raise ValueError("two targets' chains end at the same UAV (ξ is single-valued)")
+    order = list(range(n_t))
+    psi, phi, xi, paths = _assemble(final, shared, order, table.uav_ids)
+    flow = np.array([sum(p.flow for p in ps) for ps in paths], dtype=np.float64)
+    prev = current.paths if current is not None else None
+    switched = tuple(
+        prev is None or [p.uavs for p in prev[l]] != [p.uavs for p in paths[l]] for l in range(n_t)
+    )
+    return Topology(
+        uav_ids=table.uav_ids,
+        psi=psi,
+        phi=phi,
+        xi=xi,
+        paths=paths,
+        flow=flow,
+        max_flow=flow.copy(),
+        objective=float(objective(list(flow))),
+        unserved=tuple(l for l in range(n_t) if not final[l]),
+        c_bar_db=caps.c_bar_db,
+        capacity=caps.cap,
+        max_flow_edges=np.zeros(caps.cap.shape),
+        switched=switched,
+        algorithm="chains",
+        rule=rule,
+        version=1 if current is None else current.version + int(any(switched)),
+        reason="initial"
+        if current is None
+        else (f"switched targets {[l for l in range(n_t) if switched[l]]}" if any(switched) else "no change"),
+        notes=tuple(notes),
+    )

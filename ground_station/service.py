@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ground_station.chain_mode import ChainMode
 from ground_station.model import LossTable, Topology, loss_table
 from ground_station.reconfigure import reconfigure
 from splat.pathloss import PathLossModel
@@ -29,8 +30,14 @@ class Decision:
     detections: list[tuple[str, int]] = field(default_factory=list)
 
 
-def to_message(topo: Topology, version: int, tick: Tick, reason: str) -> TopologyMsg:
-    """The bus record of a Topology (UAV ids, not indices)."""
+def to_message(
+    topo: Topology,
+    version: int,
+    tick: Tick,
+    reason: str,
+    slots: dict[int, tuple[float, float, float]] | None = None,
+) -> TopologyMsg:
+    """The bus record of a Topology (UAV ids, not indices), with the planned slots (ENU m) if any."""
     ids = list(topo.uav_ids)
     edges = [[ids[i], ids[j], l] for l, i, j in zip(*np.nonzero(topo.psi), strict=True)]
     target_of = {str(ids[i]): int(x) - len(ids) - 1 for i, x in enumerate(topo.xi) if x > 0}
@@ -47,6 +54,7 @@ def to_message(topo: Topology, version: int, tick: Tick, reason: str) -> Topolog
         objective=float(topo.objective),
         unserved=[int(u) for u in topo.unserved],
         uavs=ids,
+        slots={str(u): [float(c) for c in p] for u, p in (slots or {}).items()},
     )
 
 
@@ -67,6 +75,9 @@ class GroundStation:
         self.limits = HopLimits(
             scn.base.max_loss_db, scn.links.uav_max_loss_db, tuple(t.max_loss_db for t in scn.targets)
         )
+        self.chains = ChainMode(scn, model) if scn.reconfiguration.planner == "chains" else None
+        if self.chains is not None:
+            self.chains.warm_up()
 
     def resume(self, msg: TopologyMsg) -> None:
         """Carry on from a topology found on the bus (after a restart)."""
@@ -147,13 +158,26 @@ class GroundStation:
             reasons.append("link fade " + ",".join(sorted(faded)))
         self.beyond = beyond
         rc = self.scn.reconfiguration
-        idle = sorted(live - self.busy()) if self.current is not None else []
-        check_idle = bool(idle) and tick.t_s - self.idle_t >= rc.idle_check_s - 1e-9
-        if not live or not (reasons or check_idle):
+        cm = self.chains
+        if cm is not None:
+            cm.observe(tick)
+        idle = sorted(live - self.busy()) if self.current is not None and cm is None else []
+        due = tick.t_s - self.idle_t >= rc.idle_check_s - 1e-9
+        check_idle = bool(idle) and due
+        settle = cm is not None and bool(cm.old) and due
+        if not live or not (reasons or check_idle or settle):
             if not live and self.members:
                 self.members = set()
             return dec
         table = self.loss_table(tick, sorted(live))
+        if cm is not None:
+            if reasons:
+                return self._publish(dec, cm.topology(tick, table, self.current), tick, reasons, table)
+            self.idle_t = tick.t_s
+            settled = cm.settle(table, self.current)
+            if settled is None:
+                return dec
+            return self._publish(dec, settled, tick, ["new chains hold: old ones dropped"], table)
         topo = reconfigure(
             table,
             self.current,
@@ -169,9 +193,16 @@ class GroundStation:
             if not any(topo.switched):
                 return dec
             reasons.append("idle uav " + ",".join(map(str, idle)) + " adds flow")
+        return self._publish(dec, topo, tick, reasons, table)
+
+    def _publish(
+        self, dec: Decision, topo: Topology, tick: Tick, reasons: list[str], table: LossTable
+    ) -> Decision:
+        """Make topo the current topology and its message the decision's."""
         self.current = topo
         self.version += 1
-        self.msg = to_message(topo, self.version, tick, "; ".join(reasons))
+        slots = self.chains.plan.slots if self.chains is not None and self.chains.plan is not None else None
+        self.msg = to_message(topo, self.version, tick, "; ".join(reasons), slots)
         self.members = set(table.uav_ids)
         if "periodic" in reasons or "initial" in reasons:
             self.last_t = tick.t_s

@@ -2,8 +2,8 @@
 
 T2 (5000, 6000, 10) can be reached from the base through ONE relay only in a thin lens of the
 airspace, with at most ~1.4 dB of margin on the worse hop: under 1.5 dB shadowing such a chain
-flickers. Two relays keep about 4 dB on every hop. After UAV 4's loss three UAVs cannot give both targets a
-two-relay chain, so one target's service is marginal by physics, not by the planner.
+flickers. Two relays keep about 4 dB on every hop. After UAV 4's loss three UAVs cannot give both
+targets disjoint two-relay chains; two relays shared by both chains (a trunk) can serve both.
 """
 
 from __future__ import annotations
@@ -48,17 +48,21 @@ def test_one_relay_to_t2_is_marginal_and_two_relays_are_not(terrain: Terrain, fr
     assert worst.max() > 3.0 > margin.max()
 
 
-def test_after_uav4_is_lost_one_target_is_left_with_a_flickering_chain(
+def test_after_uav4_is_lost_separate_chains_flicker_but_a_shared_trunk_holds(
     terrain: Terrain, frame: EnuFrame
 ) -> None:
-    """Scenario 1 after t = 120 s: three UAVs, two targets that each need two relays for a robust chain.
+    """Scenario 1 after t = 120 s: three UAVs, two targets that each need two relays.
 
-    One target then has a single relay. Its best point keeps less than 1.28 σ on its worse hop, so even
-    parked there, shadowing alone breaks that hop more than 10 % of the time (Φ(1.28) = 0.90): the
-    ≥ 90 % service goal cannot hold for both targets, whatever the planner does.
+    With UAV-disjoint chains (the paper's (35)) one target has a single relay. Its best point keeps
+    less than 1.28 σ on its worse hop, so even parked there, shadowing alone breaks that hop more than
+    10 % of the time (Φ(1.28) = 0.90): the ≥ 90 % goal cannot hold for both targets. Relays shared
+    by both chains (a trunk of two, then one more relay to T1: ground_station.planner) keep more than
+    2σ on every hop from t = 120 s on, so it can.
     """
     from scipy.stats import norm
 
+    from ground_station.chain_mode import chain_planner
+    from ground_station.chains import Layout
     from uavrelay.scenario import load_scenario
 
     scn = load_scenario("scenarios/paper_scenario1.toml")
@@ -68,10 +72,13 @@ def test_after_uav4_is_lost_one_target_is_left_with_a_flickering_chain(
     margin_b = scn.base.max_loss_db - model.loss_db(np.broadcast_to(BASE, p.shape), p)
     t1 = scn.targets[0]
     best_t1 = []
+    planner = chain_planner(scn, model)
     for t in (120.0, 180.0, 240.0, 300.0):
         pos = np.asarray(t1.start_enu_m) + t * np.asarray(t1.velocity_enu_mps)
         margin_t = t1.max_loss_db - model.loss_db(p, np.broadcast_to(pos, p.shape))
         best_t1.append(float(np.minimum(margin_b, margin_t).max()))
+        trunk = planner.layout_plan(Layout(2, (1, 0)), np.array([pos, T2]))
+        assert trunk.margin_db > 2 * sigma, (t, trunk.hop_margin_db)
     margin_t2 = scn.targets[1].max_loss_db - model.loss_db(p, np.broadcast_to(T2, p.shape))
     best_t2 = float(np.minimum(margin_b, margin_t2).max())
     assert max(best_t1) < 1.28 * sigma and best_t2 < 1.28 * sigma

@@ -49,7 +49,7 @@ def diagnose(run_dir: Path, scenario: Path | None = None) -> dict[str, Any]:
     recs = sorted(summary["reconfigurations"], key=lambda r: r["t"])
     ticks = []
     for t in sorted(pos):
-        now = [r for r in recs if r["t"] <= t]
+        now = [r for r in recs if r["t"] < t]  # made at tick t, in force from the next tick
         paths = now[-1]["paths"] if now else []
         nodes = dict(pos[t]) | {"base": np.asarray(scn.base.pos_enu_m, dtype=np.float64)}
         nodes |= {f"target{l}": tr.true_pos(t) for l, tr in enumerate(tracks)}

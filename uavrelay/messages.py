@@ -40,6 +40,7 @@ _CHECKS: dict[str, Any] = {
     "ints": lambda x: isinstance(x, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in x),
     "floats": lambda x: isinstance(x, list) and all(_num(v) for v in x),
     "map": lambda x: isinstance(x, dict) and all(isinstance(k, str) for k in x),
+    "vec3map": lambda x: isinstance(x, dict) and all(isinstance(k, str) and _vec3(v) for k, v in x.items()),
     "list": lambda x: isinstance(x, list),
 }
 
@@ -168,6 +169,7 @@ class TopologyMsg(Message):
         "objective": "float",
         "unserved": "ints",
         "uavs": "ints",
+        "slots": "vec3map",
     }
     version: int
     t_s: float
@@ -180,6 +182,12 @@ class TopologyMsg(Message):
     objective: float
     unserved: list[int]
     uavs: list[int] = field(default_factory=list)
+    slots: dict[str, list[float]] = field(default_factory=dict)  # "uav id" → planned slot (ENU m)
+
+    def slot_of(self, uav: int) -> np.ndarray | None:
+        """The planned slot (3,) ENU m of a UAV, or None."""
+        s = self.slots.get(str(uav))
+        return None if s is None else np.asarray(s, dtype=np.float64)
 
 
 @dataclass(frozen=True)

@@ -131,6 +131,8 @@ class Scenario:
             samples=m.samples,
             min_loss_plane=m.min_loss_plane,
             lower_slack_max_db=m.lower_slack_max_db,
+            slot_weight=m.slot_weight,
+            slot_radius_m=m.slot_radius_m,
         )
 
     def to_dict(self) -> dict[str, Any]:

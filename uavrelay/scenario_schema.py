@@ -368,6 +368,8 @@ class MpcSpec:
     paths: str = checked("all", choices=("all", "best"))  # links kept: all paths of Ψ, or each target's best
     link_margin_db: float = checked(3.0, ge=0.0)  # plan this far below each loss limit (a fading margin)
     standby: bool = True  # a UAV outside every path waits inside the weakest chain (agents/standby.py)
+    slot_weight: float = checked(0.02, ge=0.0)  # pull (cost per m) to the planned slot ("chains" planner)
+    slot_radius_m: float = checked(25.0, ge=0.0)  # no pull within this of the slot (each axis)
 
 
 @dataclass(frozen=True)
@@ -383,6 +385,11 @@ class ReconfigurationSpec:
     capacity_rule: str = checked("limits", choices=("paper", "limits", "margin"))  # ground_station.capacity
     margin_offset_db: float = checked(40.0, gt=0.0)  # the "margin" rule's B: h = limit − r + B − loss
     reserve_db: float = checked(0.0, ge=0.0)  # r: within its limit when loss ≤ limit − r (2 with "margin")
+    planner: str = checked("chains", choices=("maxflow", "chains"))  # ground_station.planner; or the paper
+    lookahead_s: float = checked(60.0, ge=0.0)  # "chains": plan for a moving target's position this far on
+    service_goal: float = checked(0.9, gt=0.0, le=1.0)  # "chains": a chain's P(hold) counted as a goal met
+    max_relays: int = checked(4, ge=1)  # "chains": most relays in one target's chain
+    trunk_max: int = checked(2, ge=0)  # "chains": most relays of a trunk the targets' chains share (0: none)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,166 @@
+"""The ground station's "chains" mode (our extension, DESIGN §5): plans, target prediction, make-before-break.
+
+Holds the ``ChainPlanner`` and its last plan, predicts each target's position ``lookahead_s`` ahead
+from its last two reports, and turns a plan into a topology. A target whose planned chain does not
+hold yet (no capacity at the current positions) keeps its previous chains that still do, next to the
+new one (make before break), until the new chain holds: ``settle`` then drops them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ground_station.chains import Box, ChainLimits
+from ground_station.flows import tolerance
+from ground_station.model import LossTable, Topology
+from ground_station.planner import ChainPlanner, FleetPlan
+from ground_station.reconfigure import from_chains
+from splat.pathloss import PathLossModel
+from splat.terrain import SiteTerrain
+from uavrelay.messages import Tick
+from uavrelay.scenario import Scenario
+
+Chains = list[list[tuple[int, ...]]]  # per target, its chains (UAV ids base → target)
+
+
+def chain_planner(scn: Scenario, model: PathLossModel) -> ChainPlanner:
+    """The planner of a scenario: airspace inset 100 m (30 m from ceiling and Δh), σ ≥ 1 dB."""
+    a, rc = scn.airspace, scn.reconfiguration
+    box = Box(
+        a.x_min_m + 100, a.x_max_m - 100, a.y_min_m + 100, a.y_max_m - 100, a.z_max_m - 30, a.clearance_m + 30
+    )
+    site = SiteTerrain(model.terrain, model.frame)  # type: ignore[arg-type]
+    limits = [
+        ChainLimits(scn.base.max_loss_db, scn.links.uav_max_loss_db, scn.links.uav_min_loss_db, t.max_loss_db)
+        for t in scn.targets
+    ]
+    sigma = max(scn.fading.shadowing_sigma_db, 1.0)
+    base = np.asarray(scn.base.pos_enu_m)
+    return ChainPlanner(
+        model.loss_db,
+        site.height_bilinear_enu,
+        base,
+        limits,
+        box,
+        sigma,
+        rc.service_goal,
+        rc.max_relays,
+        rc.trunk_max,
+    )
+
+
+class ChainMode:
+    """Plans and make-before-break state of the "chains" ground station."""
+
+    def __init__(self, scn: Scenario, model: PathLossModel) -> None:
+        self.scn = scn
+        self.planner = chain_planner(scn, model)
+        self.plan: FleetPlan | None = None
+        self.fleet: set[int] = set()  # the UAVs the plan was made for
+        self.reports: list[list[tuple[float, np.ndarray]]] = [[] for _ in scn.targets]
+        self.old: dict[int, list[tuple[int, ...]]] = {}  # per target, chains kept until its new one holds
+        self.note = ""
+
+    def warm_up(self) -> None:
+        """Search the layouts for the targets' start positions and the fleet sizes of the scenario.
+
+        The first search of a layout is cold (several starts, large steps, seconds); later ones start
+        from its last plan. Done before the first tick, the lockstep deadline never waits for it.
+        """
+        tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in self.scn.targets]
+        start = [u for u in self.scn.uavs if u.start_t_s <= 0]
+        for fleet in {len(start): start, len(self.scn.uavs): list(self.scn.uavs)}.values():
+            ids = [u.id for u in fleet]
+            pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in fleet}
+            speeds = {u.id: (u.s_bar_mps, u.vz_bar_mps) for u in fleet}
+            self.planner.plan(ids, pos, speeds, tg)
+
+    def observe(self, tick: Tick) -> None:
+        """Keep each target's last two distinct reported positions (for its velocity)."""
+        for l, p in enumerate(tick.targets_enu_m):
+            h, q = self.reports[l], np.asarray(p, dtype=np.float64)
+            if not h or not np.allclose(h[-1][1], q):
+                h.append((tick.t_s, q))
+                del h[:-2]
+
+    def predicted_targets(self, t_s: float) -> list[np.ndarray]:
+        """Each target's position lookahead_s after t_s, extrapolated from its last two reports (ENU m)."""
+        ahead = self.scn.reconfiguration.lookahead_s
+        out = []
+        for h in self.reports:
+            t1, p1 = h[-1]
+            if len(h) < 2:
+                out.append(p1)
+                continue
+            t0, p0 = h[-2]
+            out.append(p1 + (p1 - p0) / (t1 - t0) * (t_s - t1 + ahead))
+        return out
+
+    def _topology(self, table: LossTable, chains: Chains, current: Topology | None) -> Topology:
+        """from_chains with the scenario's capacity rule and the plan's note."""
+        rc = self.scn.reconfiguration
+        return from_chains(
+            table,
+            chains,
+            current,
+            rule=rc.capacity_rule,
+            eps_c_db=rc.epsilon_c,
+            offset_db=rc.margin_offset_db,
+            reserve_db=rc.reserve_db,
+            notes=(self.note,),
+        )
+
+    def _planned(self) -> Chains:
+        """The plan's chain per target (none for an unserved target)."""
+        assert self.plan is not None
+        return [[c] if c else [] for c in self.plan.chains]
+
+    def topology(self, tick: Tick, table: LossTable, current: Topology | None) -> Topology:
+        """Re-plan for the live UAVs of the table and return the topology, old chains kept where needed."""
+        ids = list(table.uav_ids)
+        pos = {u: np.asarray(tick.states[str(u)]["pos"], dtype=np.float64) for u in ids}
+        speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in ids}
+        joined = sorted(set(ids) - self.fleet) if self.plan is not None else []  # they get a role now
+        self.plan = self.planner.plan(ids, pos, speeds, self.predicted_targets(tick.t_s), self.plan, joined)
+        self.fleet = set(ids)
+        lay = self.plan.layout
+        p = [round(x, 3) for x in self.plan.service_p]
+        self.note = f"planned trunk {lay.trunk}, branches {list(lay.branches)}, P {p}"
+        planned = self._planned()
+        new = self._topology(table, planned, current)
+        tol = tolerance(new.capacity)
+        self.old = {}
+        if current is not None:
+            live = set(ids)
+            for l in range(len(planned)):
+                if new.flow[l] > tol:
+                    continue
+                olds = [p.uavs for p in current.paths[l] if set(p.uavs) <= live and [p.uavs] != planned[l]]
+                for ch in olds:
+                    trial = [list(c) for c in planned]
+                    trial[l] = [*trial[l], ch]
+                    try:
+                        topo = self._topology(table, trial, current)
+                    except ValueError:  # it ends at a UAV that now talks to another target
+                        continue
+                    if topo.paths[l][-1].flow > tol:
+                        self.old.setdefault(l, []).append(ch)
+        if not self.old:
+            return new
+        chains = [[*c, *self.old.get(l, [])] for l, c in enumerate(planned)]
+        return self._topology(table, chains, current)
+
+    def settle(self, table: LossTable, current: Topology | None) -> Topology | None:
+        """Drop the old chains of targets whose planned chain now holds: the new topology, or None."""
+        if not self.old or self.plan is None:
+            return None
+        planned = self._planned()
+        new = self._topology(table, planned, current)
+        tol = tolerance(new.capacity)
+        done = [l for l in self.old if new.flow[l] > tol]
+        if not done:
+            return None
+        for l in done:
+            del self.old[l]
+        chains = [[*c, *self.old.get(l, [])] for l, c in enumerate(planned)]
+        return self._topology(table, chains, current)
