@@ -8,6 +8,8 @@ new one (make before break), until the new chain holds: ``settle`` then drops th
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from ground_station.chains import Box, ChainLimits
@@ -49,6 +51,11 @@ def chain_planner(scn: Scenario, model: PathLossModel) -> ChainPlanner:
     )
 
 
+def _model_only(table: LossTable) -> LossTable:
+    """The table without its measured (faded) losses: the model's losses at the current positions."""
+    return dataclasses.replace(table, measured_base_db=None, measured_uav_db=None, measured_target_db=None)
+
+
 class ChainMode:
     """Plans and make-before-break state of the "chains" ground station."""
 
@@ -84,12 +91,16 @@ class ChainMode:
                 del h[:-2]
 
     def predicted_targets(self, t_s: float) -> list[np.ndarray]:
-        """Each target's position lookahead_s after t_s, extrapolated from its last two reports (ENU m)."""
+        """Each target's position lookahead_s after t_s, extrapolated from its last two reports (ENU m).
+
+        A target whose position has not changed for 1.5 of its last report intervals is taken to have
+        stopped (a report repeating the same position is not seen as new).
+        """
         ahead = self.scn.reconfiguration.lookahead_s
         out = []
         for h in self.reports:
             t1, p1 = h[-1]
-            if len(h) < 2:
+            if len(h) < 2 or t_s - t1 > 1.5 * (t1 - h[-2][0]):
                 out.append(p1)
                 continue
             t0, p0 = h[-2]
@@ -127,40 +138,41 @@ class ChainMode:
         p = [round(x, 3) for x in self.plan.service_p]
         self.note = f"planned trunk {lay.trunk}, branches {list(lay.branches)}, P {p}"
         planned = self._planned()
-        new = self._topology(table, planned, current)
+        model = _model_only(table)  # whether a chain is in place: shadowing must not decide a switch
+        new = self._topology(model, planned, current)
         tol = tolerance(new.capacity)
         self.old = {}
         if current is not None:
             live = set(ids)
             for l in range(len(planned)):
-                if new.flow[l] > tol:
+                if new.flow[l] > tol or not planned[l]:  # in place, or the plan leaves it unserved
                     continue
                 olds = [p.uavs for p in current.paths[l] if set(p.uavs) <= live and [p.uavs] != planned[l]]
                 for ch in olds:
                     trial = [list(c) for c in planned]
                     trial[l] = [*trial[l], ch]
                     try:
-                        topo = self._topology(table, trial, current)
+                        topo = self._topology(model, trial, current)
                     except ValueError:  # it ends at a UAV that now talks to another target
                         continue
                     if topo.paths[l][-1].flow > tol:
                         self.old.setdefault(l, []).append(ch)
-        if not self.old:
-            return new
-        chains = [[*c, *self.old.get(l, [])] for l, c in enumerate(planned)]
-        return self._topology(table, chains, current)
+        return self._topology(table, self._with_old(planned), current) if self.old else new
 
     def settle(self, table: LossTable, current: Topology | None) -> Topology | None:
         """Drop the old chains of targets whose planned chain now holds: the new topology, or None."""
         if not self.old or self.plan is None:
             return None
         planned = self._planned()
-        new = self._topology(table, planned, current)
+        new = self._topology(_model_only(table), planned, current)
         tol = tolerance(new.capacity)
         done = [l for l in self.old if new.flow[l] > tol]
         if not done:
             return None
         for l in done:
             del self.old[l]
-        chains = [[*c, *self.old.get(l, [])] for l, c in enumerate(planned)]
-        return self._topology(table, chains, current)
+        return self._topology(table, self._with_old(planned), current)
+
+    def _with_old(self, planned: Chains) -> Chains:
+        """The planned chains with each target's old chains kept next to them."""
+        return [[*c, *self.old.get(l, [])] for l, c in enumerate(planned)]

@@ -9,7 +9,8 @@ maximise the worst hop's margin (limit − model loss, dB) over every hop of the
 airspace box, ceiling and terrain clearance (6) and the UAV–UAV lower bound (12).
 
 The search is a pattern search on a soft minimum of the hop margins (a smooth stand-in for the worst
-hop) from a few starts along straight lines; it is deterministic, and its loss calls are batched.
+hop) from three starts (straight lines, and lines bent 1 km to either side), or from the layout's
+previous plan; it is deterministic, and its loss calls are batched.
 Pure: the path loss and the terrain height are callables.
 """
 
@@ -90,6 +91,11 @@ class Layout:
         first = self.trunk + sum(self.branches[:target])
         return list(range(self.trunk)) + list(range(first, first + self.branches[target]))
 
+    def nodes(self, target: int) -> list[int]:
+        """Nodes of target l's chain: −1 (base), its slots, −2 − l (the target); [] without a chain."""
+        ch = self.chain(target)
+        return [-1, *ch, -2 - target] if ch else []
+
     def hops(self, limits: Sequence[ChainLimits]) -> list[tuple[int, int, float, float | None]]:
         """Distinct hops (a, b, upper dB, lower dB or None) of all chains; node −1 base, −2 − l target l.
 
@@ -97,10 +103,7 @@ class Layout:
         """
         out: dict[tuple[int, int], tuple[int, int, float, float | None]] = {}
         for l, lim in enumerate(limits):
-            ch = self.chain(l)
-            if not ch:
-                continue
-            nodes = [-1, *ch, -2 - l]
+            nodes = self.nodes(l)
             for i, (a, b) in enumerate(itertools.pairwise(nodes)):
                 if i == 0:
                     out[(a, b)] = (a, b, lim.base_db, None)
@@ -127,11 +130,9 @@ class TreePlan:
 
     def chain_margins_db(self, target: int) -> FloatArray:
         """Margins (dB) of the hops of target l's chain (empty if it has none)."""
-        ch = self.layout.chain(target)
-        if not ch:
+        want = set(itertools.pairwise(self.layout.nodes(target)))
+        if not want:
             return np.zeros(0)
-        nodes = [-1, *ch, -2 - target]
-        want = set(itertools.pairwise(nodes))
         return np.array(
             [m for (a, b, _, _), m in zip(self.hops, self.hop_margin_db, strict=True) if (a, b) in want]
         )
@@ -224,7 +225,7 @@ def plan_layout(
     targets = np.asarray(targets, dtype=np.float64).reshape(-1, 3)
     hops = layout.hops(limits)
     n = layout.n_slots
-    if n == 0 or not hops:
+    if n == 0:
         slots = np.zeros((0, 3))
         return TreePlan(layout, slots, tuple(hops), hop_margins(loss, base, targets, slots[None], hops)[0])
     steps: tuple[float, ...] = STEPS_M

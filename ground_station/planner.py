@@ -23,27 +23,25 @@ from scipy.stats import norm
 from ground_station.chains import (
     Box,
     ChainLimits,
+    FloatArray,
     HeightFn,
     Layout,
     LossFn,
     TreePlan,
-    hop_margins,
     plan_layout,
 )
 
-FloatArray = np.ndarray
 Slot = tuple[float, float, float]
 
 
 @dataclass(frozen=True)
 class FleetPlan:
-    """The plan: its layout, the UAV on each slot, each UAV's slot (ENU m), per target P and worst margin."""
+    """The plan: its layout, the UAV on each slot, each UAV's slot (ENU m), per target P."""
 
     layout: Layout
     uav_of_slot: tuple[int, ...]  # slot index → UAV id
     slots: dict[int, Slot]  # UAV id → slot
     service_p: tuple[float, ...]  # per target: the planned chain's probability to hold
-    margin_db: tuple[float, ...]  # per target: the planned chain's worst hop margin
 
     @property
     def chains(self) -> tuple[tuple[int, ...], ...]:
@@ -69,7 +67,10 @@ def score(p: Sequence[float], goal: float) -> tuple[int, float, float]:
 
 
 def layouts(m: int, n_targets: int, k_max: int, trunk_max: int) -> list[Layout]:
-    """Every layout of at most m relays, chains of at most k_max; a trunk ends at one target at most."""
+    """Every layout of at most m relays and chains of at most k_max.
+
+    A trunk needs two targets or more, and ends at one target at most (ξ is single-valued).
+    """
     out = []
     for trunk in range(min(trunk_max, m) + 1):
         for br in itertools.product(range(k_max - trunk + 1), repeat=n_targets):
@@ -167,14 +168,14 @@ class ChainPlanner:
         m, n_t = len(uav_ids), tg.shape[0]
         k_top = min(self.k_max, m)
         # independent chains first: each target's chain alone, and the bound they give a trunk layout
-        single: list[list[TreePlan | None]] = []
-        prob: list[list[float]] = []
-        for l in range(n_t):
-            row: list[TreePlan | None] = [None]
-            for k in range(1, k_top + 1):
-                row.append(self.layout_plan(Layout(0, tuple(k if j == l else 0 for j in range(n_t))), tg))
-            single.append(row)
-            prob.append([0.0] + [self._probabilities(p)[l] for p in row[1:] if p is not None])
+        single = {
+            (l, k): self.layout_plan(Layout(0, tuple(k if j == l else 0 for j in range(n_t))), tg)
+            for l in range(n_t)
+            for k in range(1, k_top + 1)
+        }
+        prob = [
+            [0.0] + [self._probabilities(single[l, k])[l] for k in range(1, k_top + 1)] for l in range(n_t)
+        ]
         results: dict[Layout, tuple[tuple[int, float, float], list[float]]] = {}
         best: Layout | None = None
 
@@ -188,59 +189,46 @@ class ChainPlanner:
         for lay in layouts(m, n_t, k_top, self.trunk_max):
             if lay.trunk == 0:
                 consider(lay, [prob[l][k] for l, k in enumerate(lay.branches)])
-            else:  # a shared trunk cannot beat each target's own best chain of as many relays
+            else:  # each target's own chain of as many relays bounds a shared trunk (up to the search)
                 trunks.append(
                     (score([prob[l][lay.trunk + k] for l, k in enumerate(lay.branches)], self.goal), lay)
                 )
         for bound, lay in sorted(trunks, key=lambda bl: (bl[0], -bl[1].n_slots), reverse=True):
-            if best is not None and bound <= results[best][0]:
+            if best is not None and bound < results[best][0]:
                 continue
             consider(lay, self._probabilities(self.layout_plan(lay, tg)))
         if best is None:
-            return FleetPlan(Layout(0, (0,) * n_t), (), {}, (0.0,) * n_t, (float("nan"),) * n_t)
-        keep = current is not None and set(current.uav_of_slot) <= set(uav_ids) and not joined
-        if current is not None and keep and current.layout.n_slots <= m:
+            return FleetPlan(Layout(0, (0,) * n_t), (), {}, (0.0,) * n_t)
+        if current is not None and set(current.uav_of_slot) <= set(uav_ids) and not joined:
             old = current.layout
-            owners = current.uav_of_slot
-            slots = self._slots(old, single, tg)
-            p_old = self._joint_probabilities(old, single, tg)
+            p_old = self._layout_probabilities(old, single, tg)
             s_old, s_new = score(p_old, self.goal), results[best][0]
             if not (s_new[0] > s_old[0] or s_new[1] > s_old[1] + switch_p):
-                return self._fleet(old, owners, slots, p_old, tg)
+                return _fleet(old, current.uav_of_slot, self._slots(old, single, tg), p_old)
         slots = self._slots(best, single, tg)
-        return self._fleet(best, assign(list(uav_ids), pos, speeds, slots), slots, results[best][1], tg)
+        return _fleet(best, assign(list(uav_ids), pos, speeds, slots), slots, results[best][1])
 
-    def _fleet(
-        self, lay: Layout, owners: Sequence[int], slots: FloatArray, p: Sequence[float], tg: FloatArray
-    ) -> FleetPlan:
-        """The FleetPlan record of a layout with its slot owners, slots (n, 3) and per-target P."""
-        hops = lay.hops(self.limits)
-        plan = TreePlan(lay, slots, tuple(hops), hop_margins(self.loss, self.base, tg, slots[None], hops)[0])
-        margins = [plan.chain_margins_db(l) for l in range(len(lay.branches))]
-        return FleetPlan(
-            layout=lay,
-            uav_of_slot=tuple(int(u) for u in owners),
-            slots={
-                int(u): (float(q[0]), float(q[1]), float(q[2])) for u, q in zip(owners, slots, strict=True)
-            },
-            service_p=tuple(float(x) for x in p),
-            margin_db=tuple(float(m.min()) if m.size else float("nan") for m in margins),
-        )
-
-    def _joint_probabilities(
-        self, lay: Layout, single: list[list[TreePlan | None]], tg: FloatArray
+    def _layout_probabilities(
+        self, lay: Layout, single: dict[tuple[int, int], TreePlan], tg: FloatArray
     ) -> list[float]:
-        """Per target P of a layout (independent chains from the single plans)."""
+        """Per target P of a layout: its joint plan with a trunk, else each target's own chain."""
         if lay.trunk:
             return self._probabilities(self.layout_plan(lay, tg))
-        return [
-            self._probabilities(p)[l] if (p := single[l][k]) is not None and k < len(single[l]) else 0.0
-            for l, k in enumerate(lay.branches)
-        ]
+        return [self._probabilities(single[l, k])[l] if k else 0.0 for l, k in enumerate(lay.branches)]
 
-    def _slots(self, lay: Layout, single: list[list[TreePlan | None]], tg: FloatArray) -> FloatArray:
-        """Slots (n, 3) of a layout, in Layout slot order."""
+    def _slots(self, lay: Layout, single: dict[tuple[int, int], TreePlan], tg: FloatArray) -> FloatArray:
+        """Slots (n, 3) of a layout, in Layout slot order (branch by branch without a trunk)."""
         if lay.trunk:
             return self.layout_plan(lay, tg).slots_enu_m
-        parts = [p.slots_enu_m for l, k in enumerate(lay.branches) if k and (p := single[l][k]) is not None]
+        parts = [single[l, k].slots_enu_m for l, k in enumerate(lay.branches) if k]
         return np.concatenate(parts) if parts else np.zeros((0, 3))
+
+
+def _fleet(lay: Layout, owners: Sequence[int], slots: FloatArray, p: Sequence[float]) -> FleetPlan:
+    """The FleetPlan record of a layout with its slot owners, slots (n, 3) and per-target P."""
+    return FleetPlan(
+        layout=lay,
+        uav_of_slot=tuple(int(u) for u in owners),
+        slots={int(u): (float(q[0]), float(q[1]), float(q[2])) for u, q in zip(owners, slots, strict=True)},
+        service_p=tuple(float(x) for x in p),
+    )

@@ -107,6 +107,14 @@ def _assemble(
     return psi, phi, xi, paths
 
 
+def _version_reason(current: Topology | None, switched: Sequence[bool]) -> tuple[int, str]:
+    """A new topology's version (the current one's + 1 if a target switched) and its reason."""
+    if current is None:
+        return 1, "initial"
+    sw = [l for l, s in enumerate(switched) if s]
+    return current.version + int(bool(sw)), (f"switched targets {sw}" if sw else "no change")
+
+
 def _uavs(paths: Sequence[PathFlow]) -> set[int]:
     """Node indices (1..M) of the UAVs in a set of paths."""
     return {u for p, _ in paths for u in p}
@@ -202,14 +210,9 @@ def reconfigure(
         notes.append(f"(35) cannot serve every target: dropped {dropped} by priority")
     if not exact:
         notes.append("(34) optimality not proved: MILP node budget reached, or local search (many UAVs)")
+    version, reason = _version_reason(current, switched)
     if m == 0:
         reason = "no UAVs"
-    elif current is None:
-        reason = "initial"
-    else:
-        sw = [l for l in range(n_t) if switched[l]]
-        reason = f"switched targets {sw}" if sw else "no change"
-    version = 1 if current is None else current.version + int(any(switched))
     return Topology(
         uav_ids=table.uav_ids,
         psi=psi,
@@ -251,9 +254,10 @@ def from_chains(
 ) -> Topology:
     """The topology of planned chains: per target a list of chains (UAV ids base → target; none = unserved).
 
-    Chains may share UAVs (a trunk; their Path.shared is True); two targets' chains may not end at the
-    same UAV (ξ is single-valued). Each chain's flow is its bottleneck capacity at the table's
-    (current) positions, 0 while its UAVs still fly to their slots.
+    Chains of different targets may share UAVs (a trunk: Path.shared is True); they may not end at
+    the same UAV (ξ is single-valued). Each chain's flow is its bottleneck capacity at the table's
+    (current) positions, 0 while its UAVs still fly to their slots; a target's flow is the max-flow
+    of its chains' edges (a target's old and new chains may share hops).
     """
     m, n_t = table.m, table.n_targets
     if len(chains) != n_t:
@@ -270,22 +274,29 @@ def from_chains(
             if nodes:
                 hops = path_edges(nodes, m + 2)
                 final[l].append((tuple(nodes), float(min(caps.cap[l][a, b] for a, b in hops))))
-    count: dict[int, int] = {}
-    for pf in final:
+    targets_of: dict[int, set[int]] = {}
+    for l, pf in enumerate(final):
         for q, _ in pf:
             for u in q:
-                count[u] = count.get(u, 0) + 1
-    shared = [[any(count[u] > 1 for u in q) for q, _ in pf] for pf in final]  # a trunk the chains share
+                targets_of.setdefault(u, set()).add(l)
+    shared = [[any(len(targets_of[u]) > 1 for u in q) for q, _ in pf] for pf in final]  # a trunk
     ends = [{q[-1] for q, _ in pf} for pf in final]
     if any(ends[a] & ends[b] for a in range(n_t) for b in range(a + 1, n_t)):
         raise ValueError("two targets' chains end at the same UAV (ξ is single-valued)")
     order = list(range(n_t))
     psi, phi, xi, paths = _assemble(final, shared, order, table.uav_ids)
-    flow = np.array([sum(p.flow for p in ps) for ps in paths], dtype=np.float64)
+    # a target's flow: the max-flow of its chains' edges (chains of one target may share hops)
+    flow = np.array(
+        [
+            _reevaluate(caps.cap[l], paths[l], {u: i for i, u in enumerate(table.uav_ids)})[0]
+            for l in range(n_t)
+        ]
+    )
     prev = current.paths if current is not None else None
     switched = tuple(
         prev is None or [p.uavs for p in prev[l]] != [p.uavs for p in paths[l]] for l in range(n_t)
     )
+    version, reason = _version_reason(current, switched)
     return Topology(
         uav_ids=table.uav_ids,
         psi=psi,
@@ -302,9 +313,7 @@ def from_chains(
         switched=switched,
         algorithm="chains",
         rule=rule,
-        version=1 if current is None else current.version + int(any(switched)),
-        reason="initial"
-        if current is None
-        else (f"switched targets {[l for l in range(n_t) if switched[l]]}" if any(switched) else "no change"),
+        version=version,
+        reason=reason,
         notes=tuple(notes),
     )

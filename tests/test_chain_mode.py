@@ -35,35 +35,50 @@ def table(m: int, n_t: int, rng: np.random.Generator, ids: list[int] | None = No
     )
 
 
-@settings(max_examples=60, deadline=None)
-@given(st.integers(0, 10_000), st.integers(2, 5))
-def test_a_chain_topology_encodes_its_chains(seed: int, m: int) -> None:
-    """Ψ holds exactly the chains' hops, φ their first UAVs, ξ their last; a flow is the bottleneck."""
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 10_000), st.integers(2, 5), st.booleans())
+def test_a_chain_topology_encodes_its_chains(seed: int, m: int, second: bool) -> None:
+    """Ψ holds exactly the chains' hops, φ their first UAVs, ξ their last; a flow is the max-flow of them."""
     rng = np.random.default_rng(seed)
     ids = [int(u) for u in rng.choice(np.arange(1, 20), m, replace=False)]
     tab = table(m, 2, rng, ids)
     order = [int(u) for u in rng.permutation(ids)]
     trunk = int(rng.integers(0, m))
-    rest = order[trunk:]
-    cut = int(rng.integers(1, len(rest))) if len(rest) > 1 else len(rest)
-    chains = [[order[:trunk] + rest[:cut]], [order[:trunk] + rest[cut:]]]
-    chains = [[c for c in cs if c] for cs in chains]
-    if chains[0] and chains[1] and chains[0][0][-1] == chains[1][0][-1]:
-        with pytest.raises(ValueError):
+    cut = int(rng.integers(trunk, m + 1))
+    chains = [[c] if (c := order[:cut]) else [] for _ in range(1)] + [
+        [c] if (c := order[:trunk] + order[cut:]) else []
+    ]
+    if second and chains[1] and len(chains[1][0]) > 1:  # an old chain of T2 sharing its last hop
+        chains[1].append([chains[1][0][-1]])
+    ends = [{c[-1] for c in cs} for cs in chains]
+    if ends[0] & ends[1]:
+        with pytest.raises(ValueError, match="single-valued"):
             from_chains(tab, chains)
         return
     topo = from_chains(tab, chains)
     idx = {u: i for i, u in enumerate(ids)}
+    uses = [{u for c in cs for u in c} for cs in chains]
     for l, cs in enumerate(chains):
         want = {(idx[a], idx[b]) for c in cs for a, b in itertools.pairwise(c)}
         assert {tuple(map(int, e)) for e in np.argwhere(topo.psi[l])} == want
+        cap = topo.capacity[l]
         for c, p in zip(cs, topo.paths[l], strict=True):
             assert p.uavs == tuple(c)
             assert topo.phi[idx[c[0]]] == 1 and topo.xi[idx[c[-1]]] == m + l + 1
             nodes = [0, *(idx[u] + 1 for u in c), m + 1]
-            assert p.flow == pytest.approx(min(topo.capacity[l][a, b] for a, b in itertools.pairwise(nodes)))
-            assert p.shared == (trunk > 0 and all(chains))
+            assert p.flow == pytest.approx(min(cap[a, b] for a, b in itertools.pairwise(nodes)))
+            assert p.shared == bool(set(c) & uses[1 - l])
         assert (l in topo.unserved) == (not cs)
+        # the target's flow: no more than its chains' summed bottlenecks, no less than the best one
+        flows = [p.flow for p in topo.paths[l]]
+        assert topo.flow[l] <= sum(flows) + 1e-9 and topo.flow[l] >= max(flows, default=0.0) - 1e-9
+
+
+def test_chains_sharing_a_hop_do_not_count_it_twice() -> None:
+    tab = table(2, 2, np.random.default_rng(3), [1, 2])
+    topo = from_chains(tab, [[], [(1, 2), (2,)]])  # both end with the hop UAV 2 → T2
+    last = topo.capacity[1][2, 3]
+    assert topo.flow[1] <= last + 1e-9
 
 
 def test_two_targets_cannot_end_at_one_uav() -> None:
@@ -130,9 +145,7 @@ def test_old_chains_are_kept_until_the_new_one_holds(mode: ChainMode) -> None:
         )
 
     current = from_chains(tab(False), [[], [(1, 2)]])
-    plan = FleetPlan(
-        Layout(0, (0, 2)), (3, 2), {3: (0.0, 0.0, 0.0), 2: (0.0, 0.0, 0.0)}, (0.0, 0.95), (0.0, 4.0)
-    )
+    plan = FleetPlan(Layout(0, (0, 2)), (3, 2), {3: (0.0, 0.0, 0.0), 2: (0.0, 0.0, 0.0)}, (0.0, 0.95))
     m.planner.plan = lambda *a, **k: plan  # type: ignore[method-assign]
     m.reports = [[(0.0, np.array([100.0, 6000.0, 10.0]))], [(0.0, np.array([5000.0, 6000.0, 10.0]))]]
     pos = {u: [5000.0, 3000.0 + 100 * u, 400.0] for u in ids}

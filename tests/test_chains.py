@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 
 import numpy as np
@@ -226,12 +227,43 @@ def test_a_shared_trunk_serves_two_targets_that_separate_chains_cannot() -> None
     assert score(plan.service_p, 0.9) > score(no_trunk.service_p, 0.9)
 
 
-def test_a_kept_plan_keeps_its_uavs_and_a_joined_uav_gets_a_role() -> None:
+def test_slots_are_the_searched_slots_of_their_index() -> None:
     pl = _planner()
-    ids, pos, speeds = _fleet(3)
-    first = pl.plan(ids, pos, speeds, TARGETS)
-    again = pl.plan(ids, pos, speeds, TARGETS, first)
-    assert again.layout == first.layout and again.uav_of_slot == first.uav_of_slot
-    ids4, pos4, speeds4 = _fleet(4)
-    joined = pl.plan(ids4, pos4, speeds4, TARGETS, first, joined=[4])
-    assert 4 in joined.uav_of_slot
+    ids, pos, speeds = _fleet(4)
+    plan = pl.plan(ids, pos, speeds, TARGETS)
+    lay = plan.layout
+    if lay.trunk:
+        want = pl.layout_plan(lay, np.array(TARGETS)).slots_enu_m
+    else:
+        one = [
+            Layout(0, tuple(k if j == l else 0 for j in range(2))) for l, k in enumerate(lay.branches) if k
+        ]
+        want = np.concatenate([pl.layout_plan(o, np.array(TARGETS)).slots_enu_m for o in one])
+    for i, u in enumerate(plan.uav_of_slot):
+        np.testing.assert_allclose(plan.slots[u], want[i])
+
+
+def test_hysteresis_keeps_a_plan_and_a_lost_or_joined_uav_forces_a_new_one() -> None:
+    pl = _planner()
+    ids, pos, speeds = _fleet(4)
+    best = pl.plan(ids, pos, speeds, TARGETS)
+    # another layout in force: kept unless the best meets the goal for more targets or lifts min P by
+    # more than switch_p
+    worse = dataclasses.replace(best, layout=Layout(0, (2, 2)), uav_of_slot=(1, 2, 3, 4))
+    p_worse = [pl._probabilities(pl.layout_plan(Layout(0, (2, 0)), np.array(TARGETS)))[0]]
+    p_worse.append(pl._probabilities(pl.layout_plan(Layout(0, (0, 2)), np.array(TARGETS)))[1])
+    s_best, s_worse = score(best.service_p, 0.9), score(p_worse, 0.9)
+    assert s_best >= s_worse
+    for switch_p in (0.0, 0.05, 1.0):
+        out = pl.plan(ids, pos, speeds, TARGETS, worse, switch_p=switch_p)
+        switch = s_best[0] > s_worse[0] or s_best[1] > s_worse[1] + switch_p
+        assert (out.layout, out.uav_of_slot) == (
+            (best.layout, best.uav_of_slot) if switch else (worse.layout, (1, 2, 3, 4))
+        )
+    # UAV 4 is gone: the plan cannot be kept, and every slot goes to a live UAV
+    lost = pl.plan([1, 2, 3], pos, speeds, TARGETS, worse, switch_p=1.0)
+    assert 4 not in lost.uav_of_slot and lost.layout.n_slots <= 3
+    # UAV 5 joins: it gets a role even though the kept plan would do
+    ids5, pos5, speeds5 = _fleet(5)
+    joined = pl.plan(ids5, pos5, speeds5, TARGETS, best, joined=[5], switch_p=1.0)
+    assert 5 in joined.uav_of_slot
