@@ -44,7 +44,7 @@ view: $(STAMP)  ## open the newest run's recording (runs/*/recording.rrd) in the
 	$(VENV)/bin/uavrelay view "$$last"
 
 bench: $(STAMP)  ## run every benchmark (JSON lines on stdout)
-	@for b in propagation mpc topology run service; do $(VENV)/bin/uavrelay bench $$b --json; done
+	@for b in propagation mpc topology planner run service; do $(VENV)/bin/uavrelay bench $$b --json; done
 
 lint: $(STAMP)  ## ruff + mypy
 	$(VENV)/bin/ruff check .

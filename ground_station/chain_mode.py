@@ -69,18 +69,14 @@ class ChainMode:
         self.note = ""
 
     def warm_up(self) -> None:
-        """Search the layouts for the targets' start positions and the fleet sizes of the scenario.
+        """Search every layout for the targets' start positions and the fleet sizes of the scenario.
 
-        The first search of a layout is cold (several starts, large steps, seconds); later ones start
-        from its last plan. Done before the first tick, the lockstep deadline never waits for it.
+        The first search of a layout is cold (several starts, large steps); later ones start from its
+        last plan. Done before the first tick, the lockstep deadline never waits for a cold search.
         """
         tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in self.scn.targets]
-        start = [u for u in self.scn.uavs if u.start_t_s <= 0]
-        for fleet in {len(start): start, len(self.scn.uavs): list(self.scn.uavs)}.values():
-            ids = [u.id for u in fleet]
-            pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in fleet}
-            speeds = {u.id: (u.s_bar_mps, u.vz_bar_mps) for u in fleet}
-            self.planner.plan(ids, pos, speeds, tg)
+        for m in sorted({sum(u.start_t_s <= 0 for u in self.scn.uavs), len(self.scn.uavs)}):
+            self.planner.search_all(m, tg)
 
     def observe(self, tick: Tick) -> None:
         """Keep each target's last two distinct reported positions (for its velocity)."""

@@ -143,6 +143,23 @@ class ChainPlanner:
         self._cache[layout] = (np.array(targets, copy=True), plan)
         return plan
 
+    def search_all(self, m: int, targets_enu_m: Sequence[FloatArray]) -> int:
+        """Search every layout of at most m relays (and each target's own chains) now; the count searched.
+
+        Later searches of these layouts start from these plans (warm), so none is cold mid-run.
+        """
+        tg = np.asarray(targets_enu_m, dtype=np.float64).reshape(-1, 3)
+        n_t, k_top = tg.shape[0], min(self.k_max, m)
+        own = [
+            Layout(0, tuple(k if j == l else 0 for j in range(n_t)))
+            for l in range(n_t)
+            for k in range(1, k_top + 1)
+        ]
+        todo = own + [lay for lay in layouts(m, n_t, k_top, self.trunk_max) if lay.trunk]
+        for lay in todo:
+            self.layout_plan(lay, tg)
+        return len(todo)
+
     def _probabilities(self, plan: TreePlan) -> list[float]:
         """Per target, its chain's P under this plan."""
         return [service_probability(plan.chain_margins_db(l), self.sigma_db) for l in range(len(self.limits))]

@@ -54,3 +54,11 @@ def test_service_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
     for r in rows:
         assert 0.0 <= r["min"] <= r["median"] <= r["max"] <= 1.0 and r["seeds"] == [6]
         assert r["runs_meeting_goal"] == sum(f >= r["goal"] for f in r["per_seed"])
+
+
+def test_planner_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "planner", "--json", "--quick"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    cases = {r["case"]: r for r in rep["results"]}
+    assert set(cases) == {f"paper_scenario{i}/{c}" for i in (1, 2) for c in ("warm-up", "re-plan")}
+    assert all(r["unit"] == "s" and 0 < r["min"] <= r["median"] <= r["max"] for r in cases.values())

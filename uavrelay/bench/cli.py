@@ -6,7 +6,7 @@ import argparse
 import json
 import sys
 
-from uavrelay.bench import mpc, propagation, service, topology
+from uavrelay.bench import mpc, planner, propagation, service, topology
 from uavrelay.bench import run as run_bench
 from uavrelay.bench.common import format_table, report
 
@@ -16,6 +16,7 @@ BENCHES = {
     "topology": topology.run,
     "run": run_bench.run,
     "service": service.run,
+    "planner": planner.run,
 }
 
 
