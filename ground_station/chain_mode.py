@@ -153,7 +153,7 @@ class ChainMode:
                         continue
                     if topo.paths[l][-1].flow > tol:
                         self.old.setdefault(l, []).append(ch)
-        return self._topology(table, self._with_old(planned), current) if self.old else new
+        return self._topology(table, self._with_old(planned), current)  # flows with the measured losses
 
     def settle(self, table: LossTable, current: Topology | None) -> Topology | None:
         """Drop the old chains of targets whose planned chain now holds: the new topology, or None."""
