@@ -120,6 +120,8 @@ def test_a_moving_target_is_predicted_from_its_last_two_reports(mode: ChainMode)
     ahead = m.scn.reconfiguration.lookahead_s
     assert np.allclose(m.predicted_targets(45.0)[0], [340.0 + 8.0 * (15.0 + ahead), 6000.0, 10.0])
     assert np.allclose(m.predicted_targets(45.0)[1], still)
+    # no new position for more than 1.5 report intervals (30 s): taken as stopped, not extrapolated
+    assert np.allclose(m.predicted_targets(76.0)[0], [340.0, 6000.0, 10.0])
 
 
 def test_old_chains_are_kept_until_the_new_one_holds(mode: ChainMode) -> None:
