@@ -218,7 +218,8 @@ class MpcPlanner:
                     status="solved",
                     positions_enu_m=pos + (qp.lift @ vel.ravel()).reshape(n, 3),
                     velocities_mps=vel,
-                    slacks=dict(zip(qp.slacks, map(float, q), strict=True)),
+                    # the slot's "slack" is a pull (metres from the slot), not a violated constraint
+                    slacks={s: float(v) for s, v in zip(qp.slacks, q, strict=True) if s != "slot"},
                     cost=cost,
                     qp_status=sol.status,
                     iterations=sol.iterations,

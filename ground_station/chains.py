@@ -81,6 +81,11 @@ class Layout:
     trunk: int
     branches: tuple[int, ...]
 
+    @staticmethod
+    def own(target: int, k: int, n_targets: int) -> Layout:
+        """Target l's own chain of k relays, the other targets without one."""
+        return Layout(0, tuple(k if j == target else 0 for j in range(n_targets)))
+
     @property
     def n_slots(self) -> int:
         """Number of relays (slots) in the layout."""
@@ -175,6 +180,13 @@ def _score(margin: FloatArray) -> FloatArray:
     return -SOFTMIN_DB * (top[:, 0] + np.log(np.exp(z - top).sum(axis=1)))
 
 
+def _along(a: FloatArray, b: FloatArray, f: FloatArray, off_m: float) -> FloatArray:
+    """Points (len(f), 3) at fractions f of a → b, bent off_m sideways (horizontally) mid-way."""
+    d = b[:2] - a[:2]
+    side = np.array([-d[1], d[0], 0.0]) / max(float(np.linalg.norm(d)), 1e-9)
+    return a + f[:, None] * (b - a) + off_m * np.sin(np.pi * f)[:, None] * side
+
+
 def _starts(
     base: FloatArray, targets: FloatArray, layout: Layout, box: Box, height: HeightFn
 ) -> list[FloatArray]:
@@ -188,18 +200,11 @@ def _starts(
     span = layout.trunk + longest + 1
     out = []
     for off in (0.0, 1000.0, -1000.0):
-        pts: list[FloatArray] = []
-
-        def along(a: FloatArray, b: FloatArray, f: FloatArray, off: float = off) -> FloatArray:
-            d = b[:2] - a[:2]
-            side = np.array([-d[1], d[0], 0.0]) / max(float(np.linalg.norm(d)), 1e-9)
-            return a + f[:, None] * (b - a) + off * np.sin(np.pi * f)[:, None] * side
-
-        f_trunk = np.arange(1, layout.trunk + 1) / span
-        pts.append(along(base, centre, f_trunk))
+        pts = [_along(base, centre, np.arange(1, layout.trunk + 1) / span, off)]
         end = pts[0][-1] if layout.trunk else base
-        for l, k in enumerate(layout.branches):
-            pts.append(along(end, targets[l], np.arange(1, k + 1) / (k + 1)))
+        pts += [
+            _along(end, targets[l], np.arange(1, k + 1) / (k + 1), off) for l, k in enumerate(layout.branches)
+        ]
         s = np.concatenate(pts).reshape(-1, 3)
         s[:, 2] = box.z_max_m
         out.append(box.clip(s, height))

@@ -72,11 +72,9 @@ def layouts(m: int, n_targets: int, k_max: int, trunk_max: int) -> list[Layout]:
     A trunk needs two targets or more, and ends at one target at most (ξ is single-valued).
     """
     out = []
-    for trunk in range(min(trunk_max, m) + 1):
+    for trunk in range(min(trunk_max, m) + 1 if n_targets >= 2 else 1):
         for br in itertools.product(range(k_max - trunk + 1), repeat=n_targets):
             if trunk + sum(br) > m or (trunk and sum(b == 0 for b in br) > 1) or trunk + sum(br) == 0:
-                continue
-            if trunk and n_targets < 2:
                 continue
             out.append(Layout(trunk, tuple(br)))
     return out
@@ -143,22 +141,16 @@ class ChainPlanner:
         self._cache[layout] = (np.array(targets, copy=True), plan)
         return plan
 
-    def search_all(self, m: int, targets_enu_m: Sequence[FloatArray]) -> int:
-        """Search every layout of at most m relays (and each target's own chains) now; the count searched.
+    def search_all(self, m: int, targets_enu_m: Sequence[FloatArray]) -> None:
+        """Search every layout of at most m relays (and each target's own chains) now.
 
         Later searches of these layouts start from these plans (warm), so none is cold mid-run.
         """
         tg = np.asarray(targets_enu_m, dtype=np.float64).reshape(-1, 3)
         n_t, k_top = tg.shape[0], min(self.k_max, m)
-        own = [
-            Layout(0, tuple(k if j == l else 0 for j in range(n_t)))
-            for l in range(n_t)
-            for k in range(1, k_top + 1)
-        ]
-        todo = own + [lay for lay in layouts(m, n_t, k_top, self.trunk_max) if lay.trunk]
-        for lay in todo:
+        own = [Layout.own(l, k, n_t) for l in range(n_t) for k in range(1, k_top + 1)]
+        for lay in own + [lay for lay in layouts(m, n_t, k_top, self.trunk_max) if lay.trunk]:
             self.layout_plan(lay, tg)
-        return len(todo)
 
     def _probabilities(self, plan: TreePlan) -> list[float]:
         """Per target, its chain's P under this plan."""
@@ -186,7 +178,7 @@ class ChainPlanner:
         k_top = min(self.k_max, m)
         # independent chains first: each target's chain alone, and the bound they give a trunk layout
         single = {
-            (l, k): self.layout_plan(Layout(0, tuple(k if j == l else 0 for j in range(n_t))), tg)
+            (l, k): self.layout_plan(Layout.own(l, k, n_t), tg)
             for l in range(n_t)
             for k in range(1, k_top + 1)
         }
@@ -205,7 +197,7 @@ class ChainPlanner:
         trunks = []
         for lay in layouts(m, n_t, k_top, self.trunk_max):
             if lay.trunk == 0:
-                consider(lay, [prob[l][k] for l, k in enumerate(lay.branches)])
+                consider(lay, self._layout_probabilities(lay, prob, tg))
             else:  # each target's own chain of as many relays bounds a shared trunk (up to the search)
                 trunks.append(
                     (score([prob[l][lay.trunk + k] for l, k in enumerate(lay.branches)], self.goal), lay)
@@ -218,20 +210,18 @@ class ChainPlanner:
             return FleetPlan(Layout(0, (0,) * n_t), (), {}, (0.0,) * n_t)
         if current is not None and set(current.uav_of_slot) <= set(uav_ids) and not joined:
             old = current.layout
-            p_old = self._layout_probabilities(old, single, tg)
+            p_old = self._layout_probabilities(old, prob, tg)
             s_old, s_new = score(p_old, self.goal), results[best][0]
             if not (s_new[0] > s_old[0] or s_new[1] > s_old[1] + switch_p):
                 return _fleet(old, current.uav_of_slot, self._slots(old, single, tg), p_old)
         slots = self._slots(best, single, tg)
         return _fleet(best, assign(list(uav_ids), pos, speeds, slots), slots, results[best][1])
 
-    def _layout_probabilities(
-        self, lay: Layout, single: dict[tuple[int, int], TreePlan], tg: FloatArray
-    ) -> list[float]:
-        """Per target P of a layout: its joint plan with a trunk, else each target's own chain."""
+    def _layout_probabilities(self, lay: Layout, prob: list[list[float]], tg: FloatArray) -> list[float]:
+        """Per target P of a layout: its joint plan with a trunk, else prob[l][k] of each own chain."""
         if lay.trunk:
             return self._probabilities(self.layout_plan(lay, tg))
-        return [self._probabilities(single[l, k])[l] if k else 0.0 for l, k in enumerate(lay.branches)]
+        return [prob[l][k] for l, k in enumerate(lay.branches)]
 
     def _slots(self, lay: Layout, single: dict[tuple[int, int], TreePlan], tg: FloatArray) -> FloatArray:
         """Slots (n, 3) of a layout, in Layout slot order (branch by branch without a trunk)."""

@@ -286,12 +286,8 @@ def from_chains(
     order = list(range(n_t))
     psi, phi, xi, paths = _assemble(final, shared, order, table.uav_ids)
     # a target's flow: the max-flow of its chains' edges (chains of one target may share hops)
-    flow = np.array(
-        [
-            _reevaluate(caps.cap[l], paths[l], {u: i for i, u in enumerate(table.uav_ids)})[0]
-            for l in range(n_t)
-        ]
-    )
+    at = {uid: i - 1 for uid, i in index.items()}  # _reevaluate's 0-based indices
+    flow = np.array([_reevaluate(caps.cap[l], paths[l], at)[0] for l in range(n_t)])
     prev = current.paths if current is not None else None
     switched = tuple(
         prev is None or [p.uavs for p in prev[l]] != [p.uavs for p in paths[l]] for l in range(n_t)

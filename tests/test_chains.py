@@ -235,9 +235,7 @@ def test_slots_are_the_searched_slots_of_their_index() -> None:
     if lay.trunk:
         want = pl.layout_plan(lay, np.array(TARGETS)).slots_enu_m
     else:
-        one = [
-            Layout(0, tuple(k if j == l else 0 for j in range(2))) for l, k in enumerate(lay.branches) if k
-        ]
+        one = [Layout.own(l, k, 2) for l, k in enumerate(lay.branches) if k]
         want = np.concatenate([pl.layout_plan(o, np.array(TARGETS)).slots_enu_m for o in one])
     for i, u in enumerate(plan.uav_of_slot):
         np.testing.assert_allclose(plan.slots[u], want[i])

@@ -102,8 +102,6 @@ class RunMetrics:
             self.fallbacks += 1
         nonzero = False
         for name, v in slacks.items():
-            if name == "slot":  # metres from a planned slot (a pull, not a constraint): not a violation
-                continue
             kind = "".join(ch for ch in name if not ch.isdigit())
             self.slack_max[kind] = max(self.slack_max.get(kind, 0.0), float(v))
             nonzero |= v > 1e-3

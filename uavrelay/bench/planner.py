@@ -17,30 +17,26 @@ from ground_station.chain_mode import ChainMode
 from uavrelay.bench.common import summary
 from uavrelay.runtime import build_world
 from uavrelay.scenario import load_scenario
+from world.sim import WorldSim
 
 SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
 REPLAN_T_S = (60.0, 120.0, 180.0, 240.0)
 
 
-def _fleet(scn: Any, t_s: float) -> list[int]:
-    """UAV ids flying at t_s: started, and not lost by a scheduled event."""
-    lost = {e.uav: e.t_s for e in scn.events if e.kind == "uav_lost"}
-    return [u.id for u in scn.uavs if u.start_t_s <= t_s and lost.get(u.id, np.inf) > t_s]
-
-
 def _one(name: str, times: tuple[float, ...]) -> tuple[float, list[float]]:
     """Warm-up seconds and the seconds of each re-plan, from a fresh planner."""
     scn = load_scenario(SCENARIOS / f"{name}.toml")
-    cm = ChainMode(scn, build_world(scn).model)
+    sim = WorldSim(scn, build_world(scn))  # who flies when, and where the targets are
+    cm = ChainMode(scn, sim.world.model)
     t0 = time.perf_counter()
     cm.warm_up()
     warm = time.perf_counter() - t0
     pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
     speeds = {u.id: (u.s_bar_mps, u.vz_bar_mps) for u in scn.uavs}
-    plan, out, fleet = None, [], set(_fleet(scn, 0.0))
+    plan, out, fleet = None, [], set(sim.candidates(0.0))
     for t in times:
-        ids = _fleet(scn, t)
-        tg = [np.asarray(x.start_enu_m) + (t + 60.0) * np.asarray(x.velocity_enu_mps) for x in scn.targets]
+        ids = sim.candidates(t)
+        tg = [track.true_pos(t + scn.reconfiguration.lookahead_s) for track in sim.tracks]
         t0 = time.perf_counter()
         plan = cm.planner.plan(ids, pos, speeds, tg, plan, sorted(set(ids) - fleet))
         out.append(time.perf_counter() - t0)
