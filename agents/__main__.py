@@ -38,16 +38,18 @@ def kept_links(topo: TopologyMsg, uav: int, paths: str) -> tuple[bool, list[tupl
     """(talks to the base, [(peer, this UAV transmits)], target index) of a UAV under the topology.
 
     paths="all": every path of Ψ (the paper); "best": only each target's path with the largest flow.
+    A pending chain (flown and held before it is routed) counts as a path with no flow.
     """
     chosen: list[list] = []
+    every = [*topo.paths, *([int(e[0]), list(e[1]), 0.0] for e in topo.pending)]
     if paths == "best":
         best: dict[int, list] = {}
-        for entry in topo.paths:
+        for entry in every:
             if int(entry[0]) not in best or float(entry[2]) > float(best[int(entry[0])][2]):
                 best[int(entry[0])] = entry
         chosen = list(best.values())
     else:
-        chosen = list(topo.paths)
+        chosen = every
     base, peers, target = False, [], None
     for entry in chosen:
         l, chain = int(entry[0]), [int(u) for u in entry[1]]

@@ -3,7 +3,9 @@
 Holds the ``ChainPlanner`` and its last plan, predicts each target's position ``lookahead_s`` ahead
 from its last two reports, and turns a plan into a topology. A target whose planned chain does not
 hold yet (no capacity at the current positions) keeps its previous chains that still do, next to the
-new one (make before break), until the new chain holds: ``settle`` then drops them.
+new one (make before break), until the new chain holds: ``settle`` then drops them. A chain not
+routed before waits for admission (ground_station.admission) before it carries traffic; a target's old
+chains are kept until its planned chain is admitted.
 """
 
 from __future__ import annotations
@@ -12,15 +14,17 @@ import dataclasses
 
 import numpy as np
 
+from ground_station.admission import Admission, Key
 from ground_station.chains import Box, ChainLimits
 from ground_station.flows import tolerance
 from ground_station.model import LossTable, Topology
-from ground_station.planner import ChainPlanner, FleetPlan
+from ground_station.planner import ChainPlanner, FleetPlan, service_probability
 from ground_station.reconfigure import from_chains
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
 from uavrelay.messages import Tick
 from uavrelay.scenario import Scenario
+from world.metrics import HopLimits, chain_hops
 
 Chains = list[list[tuple[int, ...]]]  # per target, its chains (UAV ids base → target)
 
@@ -67,6 +71,11 @@ class ChainMode:
         self.reports: list[list[tuple[float, np.ndarray]]] = [[] for _ in scn.targets]
         self.old: dict[int, list[tuple[int, ...]]] = {}  # per target, chains kept until its new one holds
         self.note = ""
+        limits = HopLimits(
+            scn.base.max_loss_db, scn.links.uav_max_loss_db, tuple(t.max_loss_db for t in scn.targets)
+        )
+        rc = scn.reconfiguration
+        self.admission = Admission(rc.admit_ticks, rc.admit_p, limits)
 
     def warm_up(self) -> None:
         """Search every layout for the targets' start positions and the fleet sizes of the scenario.
@@ -86,13 +95,13 @@ class ChainMode:
                 h.append((tick.t_s, q))
                 del h[:-2]
 
-    def predicted_targets(self, t_s: float) -> list[np.ndarray]:
-        """Each target's position lookahead_s after t_s, extrapolated from its last two reports (ENU m).
+    def predicted_targets(self, t_s: float, ahead_s: float | None = None) -> list[np.ndarray]:
+        """Each target's position ahead_s (default lookahead_s) after t_s, from its last two reports (ENU m).
 
         A target whose position has not changed for 1.5 of its last report intervals is taken to have
         stopped (a report repeating the same position is not seen as new).
         """
-        ahead = self.scn.reconfiguration.lookahead_s
+        ahead = self.scn.reconfiguration.lookahead_s if ahead_s is None else ahead_s
         out = []
         for h in self.reports:
             t1, p1 = h[-1]
@@ -153,7 +162,52 @@ class ChainMode:
                         continue
                     if topo.paths[l][-1].flow > tol:
                         self.old.setdefault(l, []).append(ch)
-        return self._topology(table, self._with_old(planned), current)  # flows with the measured losses
+        return self._publish(table, planned, current)
+
+    def _publish(self, table: LossTable, planned: Chains, current: Topology | None) -> Topology:
+        """The topology of the planned and old chains (flows with the measured losses); admission told."""
+        chains = self._with_old(planned)
+        self.admission.publish(chains)
+        return self._topology(table, chains, current)
+
+    def _admitted(self, l: int, planned: Chains) -> bool:
+        """True if target l's planned chain carries traffic."""
+        return bool(planned[l]) and (l, tuple(planned[l][0])) in self.admission.routed
+
+    def sense(self, tick: Tick) -> list[Key]:
+        """Count the tick's measured losses for the waiting chains; those admitted now.
+
+        A chain's model P is taken at the UAVs' positions in the tick and the targets' positions now,
+        extrapolated from their reports.
+        """
+        if not self.admission.good or not self.reports[0]:
+            return self.admission.sense(tick.measured_db, lambda k: 0.0)
+        where = {f"uav{u}": np.asarray(st["pos"], dtype=np.float64) for u, st in tick.states.items()}
+        where["base"] = np.asarray(self.scn.base.pos_enu_m, dtype=np.float64)
+        for l, p in enumerate(self.predicted_targets(tick.t_s, 0.0)):
+            where[f"target{l}"] = p
+        lim = self.admission.limits
+
+        def p_of(key: Key) -> float:
+            l, uavs = key
+            hops = chain_hops(list(uavs), l)
+            if any(a not in where or b not in where for a, b, _ in hops):
+                return 0.0
+            loss = self.planner.loss(
+                np.array([where[a] for a, _, _ in hops]), np.array([where[b] for _, b, _ in hops])
+            )
+            margin = np.array([lim.of(kind, l) for _, _, kind in hops]) - loss
+            return service_probability(margin, self.planner.sigma_db)
+
+        return self.admission.sense(tick.measured_db, p_of)
+
+    def admitted(self, table: LossTable, current: Topology | None) -> Topology:
+        """The topology after an admission: a target whose planned chain is routed drops its old ones."""
+        assert self.plan is not None
+        planned = self._planned()
+        for l in [l for l in self.old if self._admitted(l, planned)]:
+            del self.old[l]
+        return self._publish(table, planned, current)
 
     def settle(self, table: LossTable, current: Topology | None) -> Topology | None:
         """Drop the old chains of targets whose planned chain now holds: the new topology, or None."""
@@ -162,12 +216,12 @@ class ChainMode:
         planned = self._planned()
         new = self._topology(_model_only(table), planned, current)
         tol = tolerance(new.capacity)
-        done = [l for l in self.old if new.flow[l] > tol]
+        done = [l for l in self.old if new.flow[l] > tol and self._admitted(l, planned)]
         if not done:
             return None
         for l in done:
             del self.old[l]
-        return self._topology(table, self._with_old(planned), current)
+        return self._publish(table, planned, current)
 
     def _with_old(self, planned: Chains) -> Chains:
         """The planned chains with each target's old chains kept next to them."""

@@ -8,6 +8,7 @@ model's loss there) and the world's measured losses, so a faded link loses capac
 
 from __future__ import annotations
 
+from collections.abc import Collection
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,12 +37,18 @@ def to_message(
     tick: Tick,
     reason: str,
     slots: dict[int, tuple[float, float, float]] | None = None,
+    pending: Collection[tuple[int, tuple[int, ...]]] = (),
 ) -> TopologyMsg:
-    """The bus record of a Topology (UAV ids, not indices), with the planned slots (ENU m) if any."""
+    """The bus record of a Topology (UAV ids, not indices), with the planned slots (ENU m) if any.
+
+    Chains in `pending` (target, UAV ids) go to the message's ``pending``, not its routed ``paths``.
+    """
     ids = list(topo.uav_ids)
     edges = [[ids[i], ids[j], l] for l, i, j in zip(*np.nonzero(topo.psi), strict=True)]
     target_of = {str(ids[i]): int(x) - len(ids) - 1 for i, x in enumerate(topo.xi) if x > 0}
-    paths = [[l, list(p.uavs), float(p.flow)] for l, ps in enumerate(topo.paths) for p in ps]
+    waiting = set(pending)
+    routed = [(l, p) for l, ps in enumerate(topo.paths) for p in ps if (l, p.uavs) not in waiting]
+    paths = [[l, list(p.uavs), float(p.flow)] for l, p in routed]
     return TopologyMsg(
         version=version,
         t_s=tick.t_s,
@@ -55,6 +62,7 @@ def to_message(
         unserved=[int(u) for u in topo.unserved],
         uavs=ids,
         slots={str(u): [float(c) for c in p] for u, p in (slots or {}).items()},
+        pending=[[l, list(u)] for l, u in sorted(waiting)],
     )
 
 
@@ -84,6 +92,8 @@ class GroundStation:
         if msg.version > self.version:
             self.version, self.msg, self.members, self.last_t = msg.version, msg, set(msg.uavs), msg.t_s
             self.resumed = True
+            if self.chains is not None:
+                self.chains.admission.resume(msg.paths)
 
     def _node_pos(self, tick: Tick, node: str) -> np.ndarray | None:
         """Position of a node ('base', 'uav<i>', 'target<l>') as the system knows it at the tick."""
@@ -159,13 +169,15 @@ class GroundStation:
         self.beyond = beyond
         rc = self.scn.reconfiguration
         cm = self.chains
+        admitted = []
         if cm is not None:
             cm.observe(tick)
+            admitted = cm.sense(tick)
         idle = sorted(live - self.busy()) if self.current is not None and cm is None else []
         due = tick.t_s - self.idle_t >= rc.idle_check_s - 1e-9
         check_idle = bool(idle) and due
         settle = cm is not None and bool(cm.old) and due
-        if not live or not (reasons or check_idle or settle):
+        if not live or not (reasons or check_idle or settle or admitted):
             if not live and self.members:
                 self.members = set()
             return dec
@@ -173,6 +185,9 @@ class GroundStation:
         if cm is not None:
             if reasons:
                 return self._publish(dec, cm.topology(tick, table, self.current), tick, reasons, table)
+            if admitted:
+                why = "admitted " + ", ".join(f"{self.scn.targets[l].name} {list(c)}" for l, c in admitted)
+                return self._publish(dec, cm.admitted(table, self.current), tick, [why], table)
             self.idle_t = tick.t_s
             settled = cm.settle(table, self.current)
             if settled is None:
@@ -201,8 +216,10 @@ class GroundStation:
         """Make topo the current topology and its message the decision's."""
         self.current = topo
         self.version += 1
-        slots = self.chains.plan.slots if self.chains is not None and self.chains.plan is not None else None
-        self.msg = to_message(topo, self.version, tick, "; ".join(reasons), slots)
+        cm = self.chains
+        slots = cm.plan.slots if cm is not None and cm.plan is not None else None
+        pending = cm.admission.pending() if cm is not None else ()
+        self.msg = to_message(topo, self.version, tick, "; ".join(reasons), slots, pending)
         self.members = set(table.uav_ids)
         if "periodic" in reasons or "initial" in reasons:
             self.last_t = tick.t_s

@@ -124,9 +124,18 @@ def test_a_moving_target_is_predicted_from_its_last_two_reports(mode: ChainMode)
     assert np.allclose(m.predicted_targets(76.0)[0], [340.0, 6000.0, 10.0])
 
 
-def test_old_chains_are_kept_until_the_new_one_holds(mode: ChainMode) -> None:
-    """Make before break: a target whose planned chain has no capacity yet keeps the chain that serves it."""
-    m = mode
+@pytest.mark.parametrize("admit", [False, True])
+def test_old_chains_are_kept_until_the_new_one_holds(
+    world: tuple[Scenario, PathLossModel], admit: bool
+) -> None:
+    """Make before break: a target whose planned chain has no capacity yet keeps the chain that serves it.
+
+    Without route admission the old chain goes once the new one holds under the model; with it, once
+    the new one is also admitted (ground_station.admission).
+    """
+    scn, model = world
+    rc = dataclasses.replace(scn.reconfiguration, admit_ticks=1 if admit else 0, admit_p=0.0)
+    m = ChainMode(dataclasses.replace(scn, reconfiguration=rc), model)
     ids = [1, 2, 3]
     good, bad = 100.0, 130.0
 
@@ -147,6 +156,7 @@ def test_old_chains_are_kept_until_the_new_one_holds(mode: ChainMode) -> None:
         )
 
     current = from_chains(tab(False), [[], [(1, 2)]])
+    m.admission.resume([[1, [1, 2], 1.0]])  # the chain in force is routed
     plan = FleetPlan(Layout(0, (0, 2)), (3, 2), {3: (0.0, 0.0, 0.0), 2: (0.0, 0.0, 0.0)}, (0.0, 0.95))
     m.planner.plan = lambda *a, **k: plan  # type: ignore[method-assign]
     m.reports = [[(0.0, np.array([100.0, 6000.0, 10.0]))], [(0.0, np.array([5000.0, 6000.0, 10.0]))]]
@@ -154,8 +164,17 @@ def test_old_chains_are_kept_until_the_new_one_holds(mode: ChainMode) -> None:
     topo = m.topology(tick(10.0, [[100.0, 6000.0, 10.0], [5000.0, 6000.0, 10.0]], pos), tab(False), current)
     assert [p.uavs for p in topo.paths[1]] == [(3, 2), (1, 2)]
     assert m.settle(tab(False), topo) is None  # the new chain does not hold yet: nothing changes
-    done = m.settle(tab(True), topo)
+    if admit:
+        assert m.admission.pending() == [(1, (3, 2))]
+        assert m.settle(tab(True), topo) is None  # it holds under the model, but is not admitted yet
+        held = {"base|uav3": 100.0, "uav2|uav3": 95.0, "target1|uav2": 100.0}  # measured: every hop holds
+        assert m.admission.sense(held, lambda k: 0.0)
+        done = m.admitted(tab(True), topo)
+    else:
+        assert m.admission.pending() == []
+        done = m.settle(tab(True), topo)
     assert done is not None and [p.uavs for p in done.paths[1]] == [(3, 2)] and not m.old
+    assert m.admission.routed == {(1, (3, 2))}
 
 
 def test_slots_travel_in_the_topology_message() -> None:

@@ -170,6 +170,7 @@ class TopologyMsg(Message):
         "unserved": "ints",
         "uavs": "ints",
         "slots": "vec3map",
+        "pending": "list",
     }
     version: int
     t_s: float
@@ -183,6 +184,7 @@ class TopologyMsg(Message):
     unserved: list[int]
     uavs: list[int] = field(default_factory=list)
     slots: dict[str, list[float]] = field(default_factory=dict)  # "uav id" → planned slot (ENU m)
+    pending: list[list[Any]] = field(default_factory=list)  # [l, [uav ids]]: flown and held, not yet routed
 
     def slot_of(self, uav: int) -> np.ndarray | None:
         """The planned slot (3,) ENU m of a UAV, or None."""

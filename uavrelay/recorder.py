@@ -292,7 +292,12 @@ class Recorder:
             + f" (flow {float(p[2]):.2f})"
             for p in m.paths
         )
-        rec.log("gs/topology/reason", rr.TextLog(f"v{m.version} {m.reason}: {paths or 'no path'}"))
+        waiting = "; ".join(
+            f"{names[int(p[0])] if int(p[0]) < len(names) else p[0]}: base→" + "→".join(str(u) for u in p[1])
+            for p in m.pending
+        )
+        waiting = f" (pending: {waiting})" if waiting else ""
+        rec.log("gs/topology/reason", rr.TextLog(f"v{m.version} {m.reason}: {paths or 'no path'}{waiting}"))
         nodes = ["base", *(f"uav{u}" for u in m.uavs), *(f"target{l}" for l in range(len(names)))]
         labels = ["base", *(f"UAV {u}" for u in m.uavs), *names]
         edges: dict[tuple[str, str], None] = {}

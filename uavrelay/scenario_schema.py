@@ -390,6 +390,8 @@ class ReconfigurationSpec:
     service_goal: float = checked(0.9, gt=0.0, le=1.0)  # "chains": a chain's P(hold) counted as a goal met
     max_relays: int = checked(4, ge=1)  # "chains": most relays in one target's chain
     trunk_max: int = checked(2, ge=0)  # "chains": most relays of a trunk the targets' chains share (0: none)
+    admit_ticks: int = checked(1, ge=0)  # "chains": a new chain is routed after so many good ticks in a row
+    admit_p: float = checked(0.5, ge=0.0, le=1.0)  # "chains": ... and once the model gives it P ≥ this
 
 
 @dataclass(frozen=True)

@@ -181,6 +181,7 @@ class WorldSim:
                 "version": msg.version,
                 "reason": msg.reason,
                 "paths": msg.paths,
+                "pending": msg.pending,
                 "unserved": msg.unserved,
             }
         )
