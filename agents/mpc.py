@@ -78,10 +78,10 @@ def reach_box(
 
 def hard_violation(vel: FloatArray, vel_prev: FloatArray, limits: UavLimits, ts_s: float) -> float:
     """Largest excess (m/s) of the velocity (3)–(4) and acceleration (5) limits by a plan (N, 3)."""
-    over_v = np.abs(vel) - limits.v_bounds()
+    over_v = limits.speed_excess_mps(vel)
     steps = np.diff(np.vstack([vel_prev, vel]), axis=0)
     over_a = np.abs(steps) - ts_s * np.asarray(limits.accel_mps2)
-    return float(max(over_v.max(), over_a.max(), 0.0))
+    return float(max(over_v, over_a.max(), 0.0))
 
 
 def brake_plan(vel_prev: FloatArray, limits: UavLimits, horizon: int, ts_s: float) -> FloatArray:

@@ -13,16 +13,40 @@ FloatArray = NDArray[np.float64]
 
 @dataclass(frozen=True)
 class UavLimits:
-    """Hard limits of one UAV: max horizontal speed S̄ (3), vertical v̄_z (4), acceleration Δ (5)."""
+    """Hard limits of one UAV: max horizontal speed S̄ (3), vertical v̄_z (4), acceleration Δ (5).
+
+    The horizontal speed set is a polygon inside the circle |v_xy| ≤ S̄: the paper's square
+    |v_x|, |v_y| ≤ S̄/√2 (3), or (``octagon``, our extension) the regular octagon with its vertices on
+    the circle, |v_x|, |v_y| ≤ S̄ cos(π/8) and |v_x ± v_y| ≤ √2 S̄ cos(π/8). Along an axis the square
+    allows 0.71 S̄, the octagon 0.92 S̄; both allow S̄ at most.
+    """
 
     s_bar_mps: float
     vz_bar_mps: float
     accel_mps2: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    octagon: bool = False
 
     @property
     def v_xy_bar_mps(self) -> float:
-        """Per-axis horizontal bound v̄ = √(S̄²/2) (3)."""
-        return math.sqrt(self.s_bar_mps**2 / 2.0)
+        """Per-axis horizontal bound: √(S̄²/2) (3), or S̄ cos(π/8) for the octagon."""
+        return self.s_bar_mps * math.cos(math.pi / 8) if self.octagon else math.sqrt(self.s_bar_mps**2 / 2.0)
+
+    @property
+    def v_diag_bar_mps(self) -> float:
+        """Bound on |v_x ± v_y|: √2 S̄ cos(π/8) for the octagon; the square's 2 v̄ (implied by (3))."""
+        return math.sqrt(2.0) * self.v_xy_bar_mps if self.octagon else 2.0 * self.v_xy_bar_mps
+
+    def speed_excess_mps(self, vel: FloatArray) -> float:
+        """Largest excess (m/s, ≤ 0 within) of velocities (..., 3) over the speed set (3)–(4), per face."""
+        v = np.asarray(vel, dtype=np.float64).reshape(-1, 3)
+        axes = np.abs(v) - self.v_bounds()
+        diag = np.abs(np.stack([v[:, 0] + v[:, 1], v[:, 0] - v[:, 1]], axis=1)) - self.v_diag_bar_mps
+        return float(max(axes.max(initial=-np.inf), (diag / math.sqrt(2.0)).max(initial=-np.inf)))
+
+    def horizontal_time_s(self, dx_m: float, dy_m: float) -> float:
+        """Shortest time (s) to fly (dx, dy) horizontally at the speed set's bounds (no acceleration)."""
+        t = max(abs(dx_m), abs(dy_m)) / self.v_xy_bar_mps
+        return max(t, (abs(dx_m) + abs(dy_m)) / self.v_diag_bar_mps)
 
     @property
     def v_max_mps(self) -> float:

@@ -156,6 +156,13 @@ class SubproblemQP:
             first + np.concatenate([vel_prev, np.zeros(nv - 3)]),
         )
         full = np.full(n, INF)
+        if self.limits.octagon:  # the octagon's diagonal faces |v_x ± v_y| ≤ √2 S̄ cos(π/8)
+            vx, vy = np.zeros((n, nv)), np.zeros((n, nv))
+            vx[np.arange(n), 3 * np.arange(n)] = 1.0
+            vy[np.arange(n), 3 * np.arange(n) + 1] = 1.0
+            d = np.full(n, self.limits.v_diag_bar_mps)
+            add(vx + vy, None, 0.0, -d, d)
+            add(vx - vy, None, 0.0, -d, d)
         add(self.lx, "x", -1.0, -full, np.full(n, a.x_max_m - pos[0]))
         add(self.lx, "x", 1.0, np.full(n, a.x_min_m - pos[0]), full)
         add(self.ly, "y", -1.0, -full, np.full(n, a.y_max_m - pos[1]))

@@ -52,6 +52,7 @@ def chain_planner(scn: Scenario, model: PathLossModel) -> ChainPlanner:
         rc.service_goal,
         rc.max_relays,
         rc.trunk_max,
+        scn.mpc.speed_polygon == "octagon",
     )
 
 

@@ -12,7 +12,6 @@ times at full speed. Pure: loss and height are callables.
 from __future__ import annotations
 
 import itertools
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -20,6 +19,7 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import norm
 
+from agents.problem import UavLimits
 from ground_station.chains import (
     Box,
     ChainLimits,
@@ -80,11 +80,13 @@ def layouts(m: int, n_targets: int, k_max: int, trunk_max: int) -> list[Layout]:
     return out
 
 
-def flight_time_s(pos: FloatArray, slot: FloatArray, s_bar_mps: float, vz_bar_mps: float) -> float:
-    """Time (s) to fly to slot at the per-axis speed limits (3)–(4): the slowest axis (v̄ = S̄/√2)."""
+def flight_time_s(
+    pos: FloatArray, slot: FloatArray, s_bar_mps: float, vz_bar_mps: float, octagon: bool = False
+) -> float:
+    """Time (s) to fly to slot at the speed limits (3)–(4) (square, or octagon): the slowest face."""
     d = np.abs(np.asarray(slot, dtype=np.float64) - np.asarray(pos, dtype=np.float64))
-    v_xy = s_bar_mps / math.sqrt(2.0)
-    return float(max(d[0] / v_xy, d[1] / v_xy, d[2] / vz_bar_mps))
+    horizontal = UavLimits(s_bar_mps, vz_bar_mps, octagon=octagon).horizontal_time_s(d[0], d[1])
+    return float(max(horizontal, d[2] / vz_bar_mps))
 
 
 def assign(
@@ -92,12 +94,14 @@ def assign(
     pos: dict[int, FloatArray],
     speeds: dict[int, tuple[float, float]],
     slots: FloatArray,
+    octagon: bool = False,
 ) -> tuple[int, ...]:
     """The UAV id of each slot (n, 3), minimising Σ flight time² (n ≤ number of UAVs)."""
     if len(slots) == 0:
         return ()
     cost = np.array(
-        [[flight_time_s(pos[u], s, *speeds[u]) ** 2 for s in slots] for u in uav_ids], dtype=np.float64
+        [[flight_time_s(pos[u], s, *speeds[u], octagon) ** 2 for s in slots] for u in uav_ids],
+        dtype=np.float64,
     )
     rows, cols = linear_sum_assignment(cost)
     out = [0] * len(slots)
@@ -120,6 +124,7 @@ class ChainPlanner:
         goal: float = 0.9,
         k_max: int = 4,
         trunk_max: int = 2,
+        octagon: bool = False,
     ) -> None:
         self.loss, self.height = loss, height
         self.base = np.asarray(base_enu_m, dtype=np.float64)
@@ -129,6 +134,7 @@ class ChainPlanner:
         self.goal = goal
         self.k_max = k_max
         self.trunk_max = trunk_max
+        self.octagon = octagon  # the UAVs' horizontal speed set (agents.problem.UavLimits)
         self._cache: dict[Layout, tuple[FloatArray, TreePlan]] = {}
 
     def layout_plan(self, layout: Layout, targets: FloatArray) -> TreePlan:
@@ -215,7 +221,8 @@ class ChainPlanner:
             if not (s_new[0] > s_old[0] or s_new[1] > s_old[1] + switch_p):
                 return _fleet(old, current.uav_of_slot, self._slots(old, single, tg), p_old)
         slots = self._slots(best, single, tg)
-        return _fleet(best, assign(list(uav_ids), pos, speeds, slots), slots, results[best][1])
+        owners = assign(list(uav_ids), pos, speeds, slots, self.octagon)
+        return _fleet(best, owners, slots, results[best][1])
 
     def _layout_probabilities(self, lay: Layout, prob: list[list[float]], tg: FloatArray) -> list[float]:
         """Per target P of a layout: its joint plan with a trunk, else prob[l][k] of each own chain."""

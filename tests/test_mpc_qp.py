@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -83,13 +85,16 @@ kinds = st.tuples(st.booleans(), st.integers(0, 2), st.booleans()).map(
 
 
 @settings(max_examples=120, deadline=None)
-@given(st.integers(0, 2**31), kinds)
-def test_qp_meets_hard_limits_and_slacked_constraints(seed: int, link_kinds: list[str]) -> None:
+@given(st.integers(0, 2**31), kinds, st.booleans())
+def test_qp_meets_hard_limits_and_slacked_constraints(
+    seed: int, link_kinds: list[str], octagon: bool
+) -> None:
     rng = np.random.default_rng(seed)
     goals = _goals(rng, link_kinds)
-    qp = SubproblemQP(QpLayout.of(goals, SET.horizon), LIMITS, AIR, SET)
+    limits = dataclasses.replace(LIMITS, octagon=octagon)
+    qp = SubproblemQP(QpLayout.of(goals, SET.horizon), limits, AIR, SET)
     pos = rng.uniform([0, 800, 20], [6500, 6000, 800])
-    v_prev = rng.uniform(-1, 1, 3) * LIMITS.v_bounds()
+    v_prev = rng.uniform(-0.7, 0.7, 3) * limits.v_bounds()  # inside the square and the octagon
     terrain = Plane(np.append(rng.uniform(-0.2, 0.2, 2), rng.uniform(0, 500)), True, 1, 0.0, 0.0)
     planes = [
         (  # the lower planes start at ≥ 115 dB so the 85 dB bound (slack ≤ 20) stays reachable
@@ -102,7 +107,8 @@ def test_qp_meets_hard_limits_and_slacked_constraints(seed: int, link_kinds: lis
     sol = qp.solve(G, lo, hi)
     assert sol.solved, sol.status
     vel = sol.x[: qp.n_v].reshape(-1, 3)
-    assert hard_violation(vel, v_prev, LIMITS, SET.ts_s) <= TOL
+    assert hard_violation(vel, v_prev, limits, SET.ts_s) <= TOL
+    assert np.hypot(vel[:, 0], vel[:, 1]).max() <= LIMITS.s_bar_mps + TOL  # |v_xy| ≤ S̄ either way
     check_soft_constraints(qp, sol.x, pos, terrain, planes, goals)
 
 

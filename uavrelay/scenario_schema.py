@@ -325,9 +325,11 @@ class UavSpec:
         """Node name of this UAV ('uav<id>')."""
         return f"uav{self.id}"
 
-    def to_limits(self) -> UavLimits:
-        """The UAV's hard limits for the MPC."""
-        return UavLimits(self.s_bar_mps, self.vz_bar_mps, accel_mps2=self.accel_mps2)
+    def to_limits(self, speed_polygon: str = "square") -> UavLimits:
+        """The UAV's hard limits for the MPC, with the horizontal speed set of mpc.speed_polygon."""
+        return UavLimits(
+            self.s_bar_mps, self.vz_bar_mps, accel_mps2=self.accel_mps2, octagon=speed_polygon == "octagon"
+        )
 
 
 @dataclass(frozen=True)
@@ -361,6 +363,7 @@ class MpcSpec:
     """MPC settings: horizon N, plane sample design, UAV–UAV lower-bound plane and slack bound, α override."""
 
     horizon: int = checked(10, ge=1)
+    speed_polygon: str = checked("octagon", choices=("square", "octagon"))  # horizontal speed set (3)
     samples: str = "halton:12"
     min_loss_plane: str = checked("lower", choices=("lower", "upper"))
     lower_slack_max_db: float = checked(20.0, ge=0.0)
@@ -391,7 +394,7 @@ class ReconfigurationSpec:
     max_relays: int = checked(4, ge=1)  # "chains": most relays in one target's chain
     trunk_max: int = checked(2, ge=0)  # "chains": most relays of a trunk the targets' chains share (0: none)
     admit_ticks: int = checked(1, ge=0)  # "chains": a new chain is routed after so many good ticks in a row
-    admit_p: float = checked(0.5, ge=0.0, le=1.0)  # "chains": ... and once the model gives it P ≥ this
+    admit_p: float = checked(0.6, ge=0.0, le=1.0)  # "chains": ... and once the model gives it P ≥ this
 
 
 @dataclass(frozen=True)

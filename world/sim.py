@@ -160,9 +160,9 @@ class WorldSim:
         u = self.uavs.get(rep.uav)
         if u is None or rep.uav in self.lost:
             return
-        lim = self.uav_rows[rep.uav].to_limits()
+        lim = self.uav_rows[rep.uav].to_limits(self.scn.mpc.speed_polygon)
         v = np.asarray(rep.vel_mps, dtype=np.float64)
-        speed = float(np.max(np.abs(v) - lim.v_bounds()))
+        speed = lim.speed_excess_mps(v)
         accel = float(np.max(np.abs(v - u.vel) - self.scn.clock.tick_s * np.asarray(lim.accel_mps2)))
         self.metrics.record_limits(max(speed, 0.0), max(accel, 0.0))
         self.metrics.record_solve(rep.solve_ms, rep.step_ms, rep.status, rep.slacks)
