@@ -117,7 +117,8 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
         t_r = float(rc["t"])
         ax.imshow(h, origin="lower", extent=(xs[0], xs[-1], ys[0], ys[-1]), cmap="terrain", alpha=0.6)
         at = {u: _at(a, t_r) for u, a in traj.items()}
-        for path in rc.get("paths", []):
+        routed = [(p, "-") for p in rc.get("paths", [])]
+        for path, style in routed + [(p, "--") for p in rc.get("pending", [])]:  # pending: held, not routed
             l, uavs = int(path[0]), [int(u) for u in path[1]]
             if l >= len(targets):
                 continue
@@ -125,7 +126,7 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
             tgt = targets[l][1] + t_r * np.asarray(scn.targets[l].velocity_enu_mps)
             pts.append(tgt[:2])
             arr = np.asarray(pts)
-            ax.plot(arr[:, 0], arr[:, 1], "-", lw=1.5, color=f"C{l}")
+            ax.plot(arr[:, 0], arr[:, 1], style, lw=1.5, color=f"C{l}")
         for u, xy in at.items():
             if xy is not None:
                 ax.plot(xy[0], xy[1], "ko", ms=3)
@@ -137,7 +138,7 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
     if not reconf:
         axes[0, 0].axis("on")
         axes[0, 0].set_title("no reconfiguration")
-    fig.suptitle(f"{scn.name}: relay paths at each reconfiguration")
+    fig.suptitle(f"{scn.name}: relay paths at each reconfiguration (dashed: pending admission)")
     fig.tight_layout()
     save(fig, "reconfigurations")
 
