@@ -54,6 +54,33 @@ def test_lockstep_runs_are_identical(tmp_path: Path) -> None:
         assert ticks["served"] / sum(ticks.values()) == pytest.approx(t["served_fraction_since_first"])
 
 
+@pytest.mark.parametrize("name", ["paper_scenario1", "paper_scenario2"])
+def test_the_paper_scenarios_meet_the_service_goals(tmp_path: Path, name: str) -> None:
+    """Issue 5 at the scenario's seed, lockstep, 300 s: every target served, ≥ 90 % after first service,
+    first service within 1.5× the straight flight, no hard violation, the loss / join handled."""
+    out = tmp_path / name
+    assert (
+        launch_run(Path(f"scenarios/{name}.toml"), out, "lockstep", None, None, quiet=True, recording=False)
+        == 0
+    )
+    s = _summary(out)
+    for target, t in s["targets"].items():
+        assert t["first_served_t"] is not None, target
+        assert t["served_fraction_since_first"] >= 0.9, (target, t)
+        assert t["first_served_t"] <= 1.5 * t["straight_flight_s"], (target, t)
+    assert max(s["hard_violations"].values()) <= 1e-6
+    (ev,) = s["events"]
+    assert ev["uav"] == 4 and ev["t"] == 120.0
+    assert ev["detected_t"] == 120.0 and ev["reconfigured_t"] == 120.0  # within one tick
+    assert all(o is not None and o <= 60.0 for o in ev["outage_s"]), ev
+    if ev["kind"] == "uav_joins":  # the joining UAV has a role in the topology made at its join
+        (at_join,) = [r for r in s["reconfigurations"] if r["t"] == 120.0]
+        roles = {int(u) for e in at_join["paths"] + at_join["pending"] for u in e[1]}
+        assert 4 in roles, at_join
+    else:
+        assert ev["kind"] == "uav_lost"
+
+
 def test_kill_9_of_an_agent_in_realtime(tmp_path: Path) -> None:
     with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=60.0) as sr:
         sr.obs.wait_for(
