@@ -181,7 +181,7 @@ class ChainMode:
         A chain's model P is taken at the UAVs' positions in the tick and the targets' positions now,
         extrapolated from their reports.
         """
-        if not self.admission.good or not self.reports[0]:
+        if not self.admission.good or not all(self.reports):
             return self.admission.sense(tick.measured_db, lambda k: 0.0)
         where = {f"uav{u}": np.asarray(st["pos"], dtype=np.float64) for u, st in tick.states.items()}
         where["base"] = np.asarray(self.scn.base.pos_enu_m, dtype=np.float64)
