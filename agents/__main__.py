@@ -177,7 +177,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"UAV {args.uav} is not in {args.scenario} (ids: {sorted(rows)})")
     world = build_world(scn)
     planner = MpcPlanner(
-        rows[args.uav].to_limits(scn.mpc.speed_polygon),
+        scn.to_uav_limits(args.uav),
         scn.to_airspace(),
         scn.to_mpc_settings(),
         world.site,

@@ -88,6 +88,8 @@ class SubproblemQP:
         t = settings.ts_s
         self.lift = t * np.kron(np.tril(np.ones((n, n))), np.eye(3))  # (3N, 3N): p_k − p_0 rows
         self.lx, self.ly, self.lz = self.lift[0::3], self.lift[1::3], self.lift[2::3]
+        step = np.eye(3 * n)
+        self.v_sum, self.v_diff = step[0::3] + step[1::3], step[0::3] - step[1::3]  # (N, 3N): v_x ± v_y
         self._setup_cost()
         self._setup_bounds()
         self._solver: piqp.DenseSolver | None = None
@@ -157,12 +159,9 @@ class SubproblemQP:
         )
         full = np.full(n, INF)
         if self.limits.octagon:  # the octagon's diagonal faces |v_x ± v_y| ≤ √2 S̄ cos(π/8)
-            vx, vy = np.zeros((n, nv)), np.zeros((n, nv))
-            vx[np.arange(n), 3 * np.arange(n)] = 1.0
-            vy[np.arange(n), 3 * np.arange(n) + 1] = 1.0
             d = np.full(n, self.limits.v_diag_bar_mps)
-            add(vx + vy, None, 0.0, -d, d)
-            add(vx - vy, None, 0.0, -d, d)
+            add(self.v_sum, None, 0.0, -d, d)
+            add(self.v_diff, None, 0.0, -d, d)
         add(self.lx, "x", -1.0, -full, np.full(n, a.x_max_m - pos[0]))
         add(self.lx, "x", 1.0, np.full(n, a.x_min_m - pos[0]), full)
         add(self.ly, "y", -1.0, -full, np.full(n, a.y_max_m - pos[1]))

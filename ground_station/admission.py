@@ -15,10 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-import numpy as np
-
-from world.dynamics import link_name
-from world.metrics import HopLimits, chain_hops
+from world.metrics import HopLimits, chain_holds
 
 Key = tuple[int, tuple[int, ...]]  # (target index, UAV ids base → target)
 
@@ -26,13 +23,6 @@ Key = tuple[int, tuple[int, ...]]  # (target index, UAV ids base → target)
 def keys_of(chains: Sequence[Sequence[Sequence[int]]]) -> set[Key]:
     """The (target, chain) keys of per-target chain lists."""
     return {(l, tuple(int(u) for u in c)) for l, cs in enumerate(chains) for c in cs if len(c)}
-
-
-def holds(key: Key, measured_db: Mapping[str, float], limits: HopLimits) -> bool:
-    """True if every hop of the chain has a measured loss (dB) within its limit (an unmeasured link fails)."""
-    l, uavs = key
-    hops = chain_hops(list(uavs), l)
-    return all(measured_db.get(link_name(a, b), np.inf) <= limits.of(kind, l) for a, b, kind in hops)
 
 
 class Admission:
@@ -62,7 +52,7 @@ class Admission:
         """
         ready = []
         for k in self.good:
-            self.good[k] = self.good[k] + 1 if holds(k, measured_db, self.limits) else 0
+            self.good[k] = self.good[k] + 1 if chain_holds(k[1], k[0], measured_db, self.limits) else 0
             if self.good[k] >= self.ticks and (self.p_min <= 0 or p_of(k) >= self.p_min):
                 ready.append(k)
         for k in ready:

@@ -24,7 +24,7 @@ from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
 from uavrelay.messages import Tick
 from uavrelay.scenario import Scenario
-from world.metrics import HopLimits, chain_hops
+from world.metrics import chain_margins_db
 
 Chains = list[list[tuple[int, ...]]]  # per target, its chains (UAV ids base → target)
 
@@ -72,11 +72,8 @@ class ChainMode:
         self.reports: list[list[tuple[float, np.ndarray]]] = [[] for _ in scn.targets]
         self.old: dict[int, list[tuple[int, ...]]] = {}  # per target, chains kept until its new one holds
         self.note = ""
-        limits = HopLimits(
-            scn.base.max_loss_db, scn.links.uav_max_loss_db, tuple(t.max_loss_db for t in scn.targets)
-        )
         rc = scn.reconfiguration
-        self.admission = Admission(rc.admit_ticks, rc.admit_p, limits)
+        self.admission = Admission(rc.admit_ticks, rc.admit_p, scn.to_hop_limits())
 
     def warm_up(self) -> None:
         """Search every layout for the targets' start positions and the fleet sizes of the scenario.
@@ -191,13 +188,9 @@ class ChainMode:
 
         def p_of(key: Key) -> float:
             l, uavs = key
-            hops = chain_hops(list(uavs), l)
-            if any(a not in where or b not in where for a, b, _ in hops):
+            if any(f"uav{u}" not in where for u in uavs):
                 return 0.0
-            loss = self.planner.loss(
-                np.array([where[a] for a, _, _ in hops]), np.array([where[b] for _, b, _ in hops])
-            )
-            margin = np.array([lim.of(kind, l) for _, _, kind in hops]) - loss
+            margin = chain_margins_db(uavs, l, where, lim, self.planner.loss)
             return service_probability(margin, self.planner.sigma_db)
 
         return self.admission.sense(tick.measured_db, p_of)

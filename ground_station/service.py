@@ -20,7 +20,7 @@ from splat.pathloss import PathLossModel
 from uavrelay.messages import Tick, TopologyMsg
 from uavrelay.scenario import Scenario
 from world.dynamics import link_name
-from world.metrics import HopLimits, chain_hops
+from world.metrics import chain_hops
 
 
 @dataclass
@@ -80,9 +80,7 @@ class GroundStation:
         self.beyond: set[str] = set()  # links of the paths beyond their limit at the previous tick
         self.resumed = False  # restarted from a topology found on the bus: re-plan at the first tick
         self.idle_t = -np.inf  # last check whether a UAV outside every path could now add flow
-        self.limits = HopLimits(
-            scn.base.max_loss_db, scn.links.uav_max_loss_db, tuple(t.max_loss_db for t in scn.targets)
-        )
+        self.limits = scn.to_hop_limits()
         self.chains = ChainMode(scn, model) if scn.reconfiguration.planner == "chains" else None
         if self.chains is not None:
             self.chains.warm_up()

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agents.__main__ import kept_links
-from ground_station.admission import Admission, Key, holds
+from ground_station.admission import Admission, Key
 from ground_station.chain_mode import ChainMode
 from ground_station.chains import Layout
 from ground_station.planner import FleetPlan, service_probability
@@ -20,7 +20,7 @@ from uavrelay.messages import Tick, TopologyMsg, decode
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
 from world.dynamics import link_name
-from world.metrics import HopLimits, chain_hops, served
+from world.metrics import HopLimits, chain_holds, chain_hops, served
 
 LIMITS = HopLimits(110.0, 105.0, (112.0, 108.0))
 
@@ -97,9 +97,9 @@ def test_the_model_must_also_give_the_chain_its_chance(ticks: int, p_min: float,
 
 def test_an_unmeasured_hop_does_not_hold() -> None:
     loss = measured((2, 1), 1, True)
-    assert holds((1, (2, 1)), loss, LIMITS)
+    assert chain_holds((2, 1), 1, loss, LIMITS)
     del loss[link_name("uav1", "target1")]
-    assert not holds((1, (2, 1)), loss, LIMITS)
+    assert not chain_holds((2, 1), 1, loss, LIMITS)
 
 
 def test_pending_chains_are_held_by_the_agents_and_serve_no_one() -> None:
@@ -122,12 +122,9 @@ def station(world: tuple[Scenario, PathLossModel], ticks: int, p_min: float) -> 
     """Paper scenario 2's ground station with these admission settings, its planner's warm-up skipped."""
     scn, model = world
     rc = dataclasses.replace(scn.reconfiguration, admit_ticks=ticks, admit_p=p_min)
-    warm = ChainMode.warm_up
-    ChainMode.warm_up = lambda self: None  # type: ignore[method-assign]
-    try:
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(ChainMode, "warm_up", lambda self: None)
         return GroundStation(dataclasses.replace(scn, reconfiguration=rc), model)
-    finally:
-        ChainMode.warm_up = warm  # type: ignore[method-assign]
 
 
 def state_tick(k: int, pos: dict[int, list[float]], loss: dict[str, float]) -> Tick:

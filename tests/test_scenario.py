@@ -73,10 +73,10 @@ def test_paper_scenario1_has_the_papers_values() -> None:
     ]
     assert all(u.accel_mps2 == (1.0, 1.0, 1.0) and u.start_t_s == 0.0 for u in sc.uavs)
     # v_max = 25, 25, 33, 33 m/s (Table 1) follows from S̄ and v̄_z, so α = 0.1 / v_max² by default
-    v_max = [u.to_limits().v_max_mps for u in sc.uavs]
+    v_max = [sc.to_uav_limits(u.id).v_max_mps for u in sc.uavs]
     assert v_max == pytest.approx([25, 25, 33, 33], abs=0.05)
     mpc = sc.to_mpc_settings()
-    assert mpc.alpha_for(sc.uavs[2].to_limits()) == pytest.approx(0.1 / 33**2, rel=2e-3)
+    assert mpc.alpha_for(sc.to_uav_limits(sc.uavs[2].id)) == pytest.approx(0.1 / 33**2, rel=2e-3)
     assert (mpc.horizon, mpc.ts_s, mpc.lower_slack_max_db) == (10, 1.0, 20.0)
     assert sc.to_airspace() == Airspace(500, 5800, 1250, 5500, 600, 100)
     assert (sc.links.uav_min_loss_db, sc.links.uav_max_loss_db) == (85.0, 105.0)

@@ -18,7 +18,6 @@ from typing import Any
 import numpy as np
 
 from world.dynamics import TargetTrack
-from world.metrics import HopLimits
 from world.outage import outage_causes
 
 
@@ -54,9 +53,7 @@ def diagnose(run_dir: Path, scenario: Path | None = None) -> dict[str, Any]:
         nodes = dict(pos[t]) | {"base": np.asarray(scn.base.pos_enu_m, dtype=np.float64)}
         nodes |= {f"target{l}": tr.true_pos(t) for l, tr in enumerate(tracks)}
         ticks.append((t, paths, nodes, faded[t]))
-    limits = HopLimits(
-        scn.base.max_loss_db, scn.links.uav_max_loss_db, tuple(t.max_loss_db for t in scn.targets)
-    )
+    limits = scn.to_hop_limits()
     causes = outage_causes(ticks, len(tracks), limits, model.loss_db)
     out: dict[str, Any] = {"run": str(run_dir), "targets": {}}
     for tr, c in zip(tracks, causes, strict=True):

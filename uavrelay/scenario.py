@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from agents.planes import unit_samples
-from agents.problem import Airspace, MpcSettings
+from agents.problem import Airspace, MpcSettings, UavLimits
 from splat.pathloss import RadioParams
 from uavrelay.scenario_schema import (
     UAV_NODE,
@@ -34,6 +34,7 @@ from uavrelay.scenario_schema import (
     parse_table,
     to_data,
 )
+from world.metrics import HopLimits
 
 __all__ = [
     "AirspaceSpec",
@@ -115,6 +116,16 @@ class Scenario:
             pol=p.pol,
             situation_frac=p.situation_frac,
             time_frac=p.time_frac,
+        )
+
+    def to_uav_limits(self, uav_id: int) -> UavLimits:
+        """A UAV's hard limits (3)–(5), with the scenario's horizontal speed set (mpc.speed_polygon)."""
+        return self.uav(uav_id).to_limits(self.mpc.speed_polygon)
+
+    def to_hop_limits(self) -> HopLimits:
+        """The loss limits (dB) of a chain's hops: to the base, between UAVs, to each target."""
+        return HopLimits(
+            self.base.max_loss_db, self.links.uav_max_loss_db, tuple(t.max_loss_db for t in self.targets)
         )
 
     def to_airspace(self) -> Airspace:

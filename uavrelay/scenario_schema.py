@@ -325,8 +325,8 @@ class UavSpec:
         """Node name of this UAV ('uav<id>')."""
         return f"uav{self.id}"
 
-    def to_limits(self, speed_polygon: str = "square") -> UavLimits:
-        """The UAV's hard limits for the MPC, with the horizontal speed set of mpc.speed_polygon."""
+    def to_limits(self, speed_polygon: str) -> UavLimits:
+        """The UAV's hard limits for the MPC, with this horizontal speed set ("square" | "octagon")."""
         return UavLimits(
             self.s_bar_mps, self.vz_bar_mps, accel_mps2=self.accel_mps2, octagon=speed_polygon == "octagon"
         )

@@ -6,6 +6,7 @@ hop's true (faded) loss is within that hop's limit (DESIGN.md §8).
 
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -34,20 +35,33 @@ def chain_hops(path: list[int], target: int) -> list[tuple[str, str, str]]:
     return [(nodes[i], nodes[i + 1], kinds[i]) for i in range(len(nodes) - 1)]
 
 
+def chain_holds(path: Sequence[int], target: int, loss: Mapping[str, float], limits: HopLimits) -> bool:
+    """True if every hop of the chain has a loss (dB, by link name) within its limit (a missing one fails)."""
+    hops = chain_hops(list(path), target)
+    return all(loss.get(link_name(a, b), np.inf) <= limits.of(kind, target) for a, b, kind in hops)
+
+
+def chain_margins_db(
+    path: Sequence[int],
+    target: int,
+    node_pos: Mapping[str, np.ndarray],
+    limits: HopLimits,
+    loss_db: Callable[[np.ndarray, np.ndarray], np.ndarray],
+) -> np.ndarray:
+    """Each hop's limit minus its loss_db((n, 3) tx, (n, 3) rx) at the nodes' positions (ENU m), in dB."""
+    hops = chain_hops(list(path), target)
+    tx = np.array([node_pos[a] for a, _, _ in hops])
+    rx = np.array([node_pos[b] for _, b, _ in hops])
+    return np.array([limits.of(kind, target) for _, _, kind in hops]) - loss_db(tx, rx)
+
+
 def served(
     paths: list[list[Any]], target: int, loss: dict[str, float], limits: HopLimits, live: set[int]
 ) -> bool:
     """True if one of the topology's paths to `target` has every hop within its limit (live UAVs only)."""
     for entry in paths:
         l, uavs = int(entry[0]), [int(u) for u in entry[1]]
-        if l != target or not uavs or not set(uavs) <= live:
-            continue
-        ok = True
-        for a, b, kind in chain_hops(uavs, l):
-            if loss.get(link_name(a, b), np.inf) > limits.of(kind, l):
-                ok = False
-                break
-        if ok:
+        if l == target and uavs and set(uavs) <= live and chain_holds(uavs, l, loss, limits):
             return True
     return False
 

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from world.dynamics import link_name
-from world.metrics import HopLimits, chain_hops
+from world.metrics import HopLimits, chain_hops, chain_margins_db
 
 LossFn = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (n, 3) tx, (n, 3) rx ENU m → (n,) dB
 
@@ -44,11 +44,7 @@ def classify_tick(
         return "none"
     if best[0] >= 0:
         return "served"
-    hops = chain_hops(best[1], target)
-    tx = np.array([node_pos[a] for a, _, _ in hops])
-    rx = np.array([node_pos[b] for _, b, _ in hops])
-    lims = np.array([limits.of(kind, target) for _, _, kind in hops])
-    model_ok = bool((lims - loss_db(tx, rx) >= 0).all())
+    model_ok = bool((chain_margins_db(best[1], target, node_pos, limits, loss_db) >= 0).all())
     return f"{'fade' if model_ok else 'placement'}/{len(best[1])}relay"
 
 

@@ -16,7 +16,7 @@ from uavrelay.messages import Tick, TopologyMsg, UavReport
 from uavrelay.runtime import World
 from uavrelay.scenario import Scenario
 from world.dynamics import DeepFade, Fading, TargetTrack, link_name
-from world.metrics import HopLimits, RunMetrics, served
+from world.metrics import RunMetrics, served
 
 
 @dataclass
@@ -58,9 +58,7 @@ class WorldSim:
             s.seed, s.fading.shadowing_sigma_db, s.fading.correlation_time_s, s.clock.tick_s, fades
         )
         self.metrics = RunMetrics(n_targets=len(s.targets), tick_s=s.clock.tick_s)
-        self.limits = HopLimits(
-            s.base.max_loss_db, s.links.uav_max_loss_db, tuple(t.max_loss_db for t in s.targets)
-        )
+        self.limits = s.to_hop_limits()
         self.uav_rows = {u.id: u for u in s.uavs}
         self.scheduled_lost = {e.uav: e.t_s for e in s.events if e.kind == "uav_lost"}
         self.drops_by_process: dict[str, int] = {}
@@ -160,7 +158,7 @@ class WorldSim:
         u = self.uavs.get(rep.uav)
         if u is None or rep.uav in self.lost:
             return
-        lim = self.uav_rows[rep.uav].to_limits(self.scn.mpc.speed_polygon)
+        lim = self.scn.to_uav_limits(rep.uav)
         v = np.asarray(rep.vel_mps, dtype=np.float64)
         speed = lim.speed_excess_mps(v)
         accel = float(np.max(np.abs(v - u.vel) - self.scn.clock.tick_s * np.asarray(lim.accel_mps2)))
@@ -195,7 +193,7 @@ class WorldSim:
         times = [
             self.uav_rows[u].start_t_s
             + float(np.linalg.norm(self.uavs[u].pos - np.asarray(self.uav_rows[u].start_enu_m)))
-            / self.uav_rows[u].to_limits().v_max_mps
+            / self.scn.to_uav_limits(u).v_max_mps
             for u in uavs
             if u in self.uavs
         ]
