@@ -19,7 +19,7 @@ export UAVRELAY_RUNS ?= $(CURDIR)/runs
 UP_FILE   = $(if $(filter scenarios/paper_scenario1.toml,$(SCENARIO)),docker-compose.yml,build/compose/$(basename $(notdir $(SCENARIO))).yml)
 UP        = $(COMPOSE) -p uavrelay -f $(UP_FILE)
 
-.PHONY: help setup test run view bench lint golden clean wheelhouse image compose up test-compose
+.PHONY: help setup test run view bench report lint golden clean wheelhouse image compose up test-compose
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -43,8 +43,14 @@ view: $(STAMP)  ## open the newest run's recording (runs/*/recording.rrd) in the
 	if [ -z "$$last" ]; then echo "no run in runs/: make run first" >&2; exit 1; fi; \
 	$(VENV)/bin/uavrelay view "$$last"
 
-bench: $(STAMP)  ## run every benchmark (JSON lines on stdout)
-	@for b in propagation mpc topology planner run service; do $(VENV)/bin/uavrelay bench $$b --json; done
+BENCHES ?= propagation mpc topology planner run service
+
+bench: $(STAMP)  ## run every benchmark, writing docs/results/<name>.json (BENCHES=... for some)
+	@for b in $(BENCHES); do echo "bench $$b" >&2; \
+	  $(VENV)/bin/uavrelay bench $$b --json --out docs/results/$$b.json >/dev/null || exit 1; done
+
+report: $(STAMP)  ## write docs/results.md from docs/results/*.json
+	$(VENV)/bin/uavrelay report --results docs/results --out docs/results.md
 
 lint: $(STAMP)  ## ruff + mypy
 	$(VENV)/bin/ruff check .

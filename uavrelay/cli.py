@@ -12,6 +12,7 @@ from pathlib import Path
 
 from uavrelay import compose, diagnose, launcher, pathloss_cli
 from uavrelay.bench import cli as bench_cli
+from uavrelay.bench import report as report_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -27,9 +28,12 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compose", help="write the docker-compose.yml that runs a scenario as containers")
     compose.add_arguments(c)
     c.set_defaults(func=compose.main)
-    b = sub.add_parser("bench", help="benchmarks, JSON on stdout (DESIGN.md §10)")
+    b = sub.add_parser("bench", help="benchmarks, JSON on stdout (docs/design.md §10)")
     bench_cli.add_arguments(b)
     b.set_defaults(func=bench_cli.main)
+    rp = sub.add_parser("report", help="write docs/results.md from the benchmarks' JSON (docs/results/)")
+    report_cli.add_arguments(rp)
+    rp.set_defaults(func=report_cli.main)
     f = sub.add_parser("figures", help="draw a finished run's figures (DIR/figures/*.png)")
     f.add_argument("run_dir", type=Path, help="run directory (holds trajectories.csv, summary.json)")
     f.add_argument("--scenario", type=Path, default=None, help="its scenario (default DIR/scenario.toml)")

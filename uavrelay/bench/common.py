@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import datetime
+import os
 import platform
+import subprocess
+import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -62,15 +66,48 @@ def summary(
     return row
 
 
+def commit_id() -> str:
+    """The project's git commit (with "-dirty" for uncommitted changes), or "unknown" outside git."""
+    top = Path(__file__).resolve().parents[2]
+    try:
+        head = subprocess.run(
+            ["git", "-C", str(top), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(top), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("-dirty" if dirty else "")
+
+
 def report(bench: str, results: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
-    """The whole JSON object one `uavrelay bench NAME --json` prints."""
+    """The whole JSON object one `uavrelay bench NAME --json` prints (with CPU, date and commit)."""
     return {
         "bench": bench,
         "python": platform.python_version(),
         "cpu": cpu_name(),
+        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d"),
+        "commit": commit_id(),
         **extra,
         "results": results,
     }
+
+
+def write_whole(path: Path, text: str) -> None:
+    """Write text to path through a temporary file in the same folder: whole or not at all."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
 
 
 def format_table(rep: dict[str, Any]) -> str:
