@@ -71,7 +71,10 @@ def commit_id() -> str:
     top = Path(__file__).resolve().parents[2]
     try:
         head = subprocess.run(
-            ["git", "-C", str(top), "rev-parse", "--short=12", "HEAD"], capture_output=True, text=True, check=True
+            ["git", "-C", str(top), "rev-parse", "--short=12", "HEAD"],
+            capture_output=True,
+            text=True,
+            check=True,
         ).stdout.strip()
         dirty = subprocess.run(
             ["git", "-C", str(top), "status", "--porcelain", "--untracked-files=no"],
@@ -90,7 +93,7 @@ def report(bench: str, results: list[dict[str, Any]], **extra: Any) -> dict[str,
         "bench": bench,
         "python": platform.python_version(),
         "cpu": cpu_name(),
-        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d"),
+        "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
         "commit": commit_id(),
         **extra,
         "results": results,
