@@ -25,4 +25,4 @@ COPY ground_station ground_station
 COPY world world
 COPY scenarios scenarios
 RUN python -m compileall -q splat uavrelay agents ground_station world
-CMD ["python", "-m", "uavrelay.router", "--listen", "tcp/0.0.0.0:7447"]
+CMD ["python", "-m", "uavrelay.tools.router", "--listen", "tcp/0.0.0.0:7447"]

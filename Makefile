@@ -93,7 +93,7 @@ up: image  ## run SCENARIO (paper scenario 1) in containers at UAVRELAY_SPEED (1
 	echo "run $$run at speed $$UAVRELAY_SPEED: $$UAVRELAY_RUNS/$$run/"; \
 	UAVRELAY_RUN=$$run $(UP) up; status=$$?; \
 	if [ $$status = 0 ]; then UAVRELAY_RUN=$$run $(UP) run --rm --no-deps world \
-	  python -m uavrelay.cli figures /runs/$$run --scenario /scenarios/$(notdir $(SCENARIO)) >/dev/null; fi; \
+	  python -m uavrelay.tools.cli figures /runs/$$run --scenario /scenarios/$(notdir $(SCENARIO)) >/dev/null; fi; \
 	UAVRELAY_RUN=$$run $(UP) ps; UAVRELAY_RUN=$$run $(UP) down --remove-orphans >/dev/null 2>&1; \
 	d=$$UAVRELAY_RUNS/$$run; echo "$$d/summary.json, $$d/figures/; recording: uavrelay view $$d"; \
 	exit $$status

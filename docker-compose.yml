@@ -22,7 +22,7 @@ services:
     image: ${UAVRELAY_IMAGE:-uavrelay:latest}
     pull_policy: never
     init: true
-    command: ["python", "-m", "uavrelay.router", "--listen", "tcp/0.0.0.0:7447", "--run",
+    command: ["python", "-m", "uavrelay.tools.router", "--listen", "tcp/0.0.0.0:7447", "--run",
               "${UAVRELAY_RUN:-paper_scenario1}"]
     healthcheck:
       test: ["CMD", "python", "-c", "import socket; socket.create_connection(('127.0.0.1', 7447), 1)"]
@@ -44,7 +44,7 @@ services:
 
   recorder:
     <<: *uavrelay
-    command: ["python", "-m", "uavrelay.recorder", "--scenario", "/scenarios/paper_scenario1.toml",
+    command: ["python", "-m", "uavrelay.tools.recorder", "--scenario", "/scenarios/paper_scenario1.toml",
               "--connect", "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--out",
               "/runs/${UAVRELAY_RUN:-paper_scenario1}"]
 

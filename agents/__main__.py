@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from agents.mpc import MpcPlanner, MpcResult
-from agents.problem import LinkGoal, UavState
+from agents.problem import LinkGoal, UavState, mpc_settings
 from agents.standby import Hop, standby_hop
 from splat.pathloss import PathLossModel
 from uavrelay import keys
@@ -179,7 +179,7 @@ def main(argv: list[str] | None = None) -> int:
     planner = MpcPlanner(
         scn.to_uav_limits(args.uav),
         scn.to_airspace(),
-        scn.to_mpc_settings(),
+        mpc_settings(scn),
         world.site,
         world.model,
         clock=time.perf_counter,

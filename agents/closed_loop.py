@@ -14,9 +14,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.mpc import MpcPlanner, MpcResult
-from agents.problem import Airspace, LinkGoal, MpcSettings, UavLimits, UavState
+from agents.problem import LinkGoal, MpcSettings, UavState
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
+from uavrelay.limits import Airspace, UavLimits
 
 FloatArray = NDArray[np.float64]
 

@@ -26,10 +26,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from agents.planes import Plane, box_samples, fit_plane, terrain_plane, unit_samples
-from agents.problem import Airspace, LinkGoal, MpcSettings, UavLimits, UavState
+from agents.problem import LinkGoal, MpcSettings, UavState
 from agents.qp import QpLayout, SubproblemQP
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
+from uavrelay.limits import Airspace, UavLimits
 
 FloatArray = NDArray[np.float64]
 HARD_TOL = 1e-6

@@ -16,6 +16,7 @@ from scipy.spatial import ConvexHull, QhullError
 
 from agents.lp_small import solve_lp_ge
 from splat.terrain import SiteTerrain
+from uavrelay.sampling import parse_sample_design
 
 FloatArray = NDArray[np.float64]
 
@@ -117,27 +118,15 @@ def halton(n: int, dims: int) -> FloatArray:
 def unit_samples(design: str) -> FloatArray:
     """Sample layout in the unit cube [0, 1]^3 for a design 'grid:N', 'grid:NX,NY,NZ' or 'halton:N'.
 
-    Grids include the cube's corners; Halton designs add the 8 corners to N interior points.
+    Grids include the cube's corners; Halton designs add the 8 corners to N interior points. A bad
+    design raises ValueError (uavrelay.sampling.parse_sample_design).
     """
-    kind, _, arg = design.partition(":")
-    try:
-        if kind == "grid":
-            counts = [int(v) for v in arg.split(",")] if arg else [3]
-            if len(counts) == 1:
-                counts *= 3
-            if len(counts) != 3 or min(counts) < 2:
-                raise ValueError
-            axes = [np.linspace(0.0, 1.0, c) for c in counts]
-            return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        if kind == "halton":
-            n = int(arg)
-            corners = np.stack(np.meshgrid([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], indexing="ij"), -1).reshape(
-                -1, 3
-            )
-            return np.concatenate([corners, halton(n, 3)])
-    except ValueError:
-        pass
-    raise ValueError(f"sample design {design!r}: expected grid:N, grid:NX,NY,NZ (each ≥ 2) or halton:N")
+    kind, counts = parse_sample_design(design)
+    if kind == "grid":
+        axes = [np.linspace(0.0, 1.0, c) for c in counts]
+        return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    corners = np.stack(np.meshgrid([0.0, 1.0], [0.0, 1.0], [0.0, 1.0], indexing="ij"), -1).reshape(-1, 3)
+    return np.concatenate([corners, halton(counts[0], 3)])
 
 
 def box_samples(lo: FloatArray, hi: FloatArray, unit: FloatArray) -> FloatArray:

@@ -2,72 +2,15 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from uavrelay.limits import UavLimits
+from uavrelay.scenario import Scenario
+
 FloatArray = NDArray[np.float64]
-
-
-@dataclass(frozen=True)
-class UavLimits:
-    """Hard limits of one UAV: max horizontal speed S̄ (3), vertical v̄_z (4), acceleration Δ (5).
-
-    The horizontal speed set is a polygon inside the circle |v_xy| ≤ S̄: the paper's square
-    |v_x|, |v_y| ≤ S̄/√2 (3), or (``octagon``, our extension) the regular octagon with its vertices on
-    the circle, |v_x|, |v_y| ≤ S̄ cos(π/8) and |v_x ± v_y| ≤ √2 S̄ cos(π/8). Along an axis the square
-    allows 0.71 S̄, the octagon 0.92 S̄; both allow S̄ at most.
-    """
-
-    s_bar_mps: float
-    vz_bar_mps: float
-    accel_mps2: tuple[float, float, float] = (1.0, 1.0, 1.0)
-    octagon: bool = False
-
-    @property
-    def v_xy_bar_mps(self) -> float:
-        """Per-axis horizontal bound: √(S̄²/2) (3), or S̄ cos(π/8) for the octagon."""
-        return self.s_bar_mps * math.cos(math.pi / 8) if self.octagon else math.sqrt(self.s_bar_mps**2 / 2.0)
-
-    @property
-    def v_diag_bar_mps(self) -> float:
-        """Bound on |v_x ± v_y|: √2 S̄ cos(π/8) for the octagon; the square's 2 v̄ (implied by (3))."""
-        return math.sqrt(2.0) * self.v_xy_bar_mps if self.octagon else 2.0 * self.v_xy_bar_mps
-
-    def speed_excess_mps(self, vel: FloatArray) -> float:
-        """Largest excess (m/s, ≤ 0 within) of velocities (..., 3) over the speed set (3)–(4), per face."""
-        v = np.asarray(vel, dtype=np.float64).reshape(-1, 3)
-        axes = np.abs(v) - self.v_bounds()
-        diag = np.abs(np.stack([v[:, 0] + v[:, 1], v[:, 0] - v[:, 1]], axis=1)) - self.v_diag_bar_mps
-        return float(max(axes.max(initial=-np.inf), (diag / math.sqrt(2.0)).max(initial=-np.inf)))
-
-    def horizontal_time_s(self, dx_m: float, dy_m: float) -> float:
-        """Shortest time (s) to fly (dx, dy) horizontally at the speed set's bounds (no acceleration)."""
-        t = max(abs(dx_m), abs(dy_m)) / self.v_xy_bar_mps
-        return max(t, (abs(dx_m) + abs(dy_m)) / self.v_diag_bar_mps)
-
-    @property
-    def v_max_mps(self) -> float:
-        """Total maximum speed √(S̄² + v̄_z²)."""
-        return math.sqrt(self.s_bar_mps**2 + self.vz_bar_mps**2)
-
-    def v_bounds(self) -> FloatArray:
-        """Per-axis velocity bound (3,) m/s."""
-        return np.array([self.v_xy_bar_mps, self.v_xy_bar_mps, self.vz_bar_mps])
-
-
-@dataclass(frozen=True)
-class Airspace:
-    """Box and anti-grounding limits (6): x, y bounds, ceiling z̄ and safety height Δh above terrain (m)."""
-
-    x_min_m: float = 500.0
-    x_max_m: float = 5800.0
-    y_min_m: float = 1250.0
-    y_max_m: float = 5500.0
-    z_max_m: float = 600.0
-    clearance_m: float = 100.0
 
 
 @dataclass(frozen=True)
@@ -134,3 +77,18 @@ class UavState:
 
     pos_enu_m: FloatArray
     vel_prev_mps: FloatArray
+
+
+def mpc_settings(scn: Scenario) -> MpcSettings:
+    """A scenario's MPC settings ([mpc] table), with T_S = clock.tick_s."""
+    m = scn.mpc
+    return MpcSettings(
+        horizon=m.horizon,
+        ts_s=scn.clock.tick_s,
+        alpha=m.alpha,
+        samples=m.samples,
+        min_loss_plane=m.min_loss_plane,
+        lower_slack_max_db=m.lower_slack_max_db,
+        slot_weight=m.slot_weight,
+        slot_radius_m=m.slot_radius_m,
+    )

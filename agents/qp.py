@@ -24,7 +24,8 @@ import piqp
 from numpy.typing import NDArray
 
 from agents.planes import Plane
-from agents.problem import Airspace, LinkGoal, MpcSettings, UavLimits
+from agents.problem import LinkGoal, MpcSettings
+from uavrelay.limits import Airspace, UavLimits
 
 FloatArray = NDArray[np.float64]
 INF = np.inf

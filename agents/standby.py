@@ -1,4 +1,4 @@
-"""Where a UAV with no role in the topology waits: inside the weakest target's chain (our rule, DESIGN §5).
+"""Where a UAV with no role in the topology waits: inside the weakest target's chain (our rule, design.md §5).
 
 The paper gives an unused UAV no constraint, so it hovers wherever it was dropped; when that place is
 out of every link's limit, no later reconfiguration can give it a role (its hops have no capacity

@@ -1,4 +1,4 @@
-"""Route admission (our extension, DESIGN §5): a new chain carries traffic once it is expected to hold.
+"""Route admission (our extension, design.md §5): a new chain carries traffic once it is expected to hold.
 
 A chain of a new topology that was not routed before waits: the UAVs fly and hold it (it is in the
 topology message's ``pending``), but no traffic is routed over it, so it does not serve its target,
@@ -15,7 +15,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any
 
-from world.metrics import HopLimits, chain_holds
+from uavrelay.limits import HopLimits, chain_holds
 
 Key = tuple[int, tuple[int, ...]]  # (target index, UAV ids base → target)
 

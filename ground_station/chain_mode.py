@@ -1,4 +1,4 @@
-"""The ground station's "chains" mode (our extension, DESIGN §5): plans, target prediction, make-before-break.
+"""The ground station's "chains" mode (our extension, design.md §5): plans, prediction, make-before-break.
 
 Holds the ``ChainPlanner`` and its last plan, predicts each target's position ``lookahead_s`` ahead
 from its last two reports, and turns a plan into a topology. A target whose planned chain does not
@@ -22,9 +22,9 @@ from ground_station.planner import ChainPlanner, FleetPlan, service_probability
 from ground_station.reconfigure import from_chains
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
+from uavrelay.limits import chain_margins_db
 from uavrelay.messages import Tick
 from uavrelay.scenario import Scenario
-from world.metrics import chain_margins_db
 
 Chains = list[list[tuple[int, ...]]]  # per target, its chains (UAV ids base → target)
 

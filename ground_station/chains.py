@@ -1,4 +1,4 @@
-"""Look-ahead relay chains (our extension, DESIGN §5): where relays in series give the targets most margin.
+"""Look-ahead relay chains (our extension, design.md §5): where relays in series give the targets most margin.
 
 The paper's reconfiguration judges paths at the UAVs' current positions, so a chain of two relays in
 series is only chosen once both relays already sit where it pays, and max-flow (34) keeps preferring

@@ -1,4 +1,4 @@
-"""Chain planning for the fleet (our extension, DESIGN §5): relays per target, and which UAV flies where.
+"""Chain planning for the fleet (our extension, design.md §5): relays per target, and which UAV flies where.
 
 A layout (``ground_station.chains.Layout``) is one chain of k_l relays per target, or a shared trunk
 of relays from the base that branches to the targets. A chain whose hops keep margins m_h holds
@@ -19,7 +19,6 @@ import numpy as np
 from scipy.optimize import linear_sum_assignment
 from scipy.stats import norm
 
-from agents.problem import UavLimits
 from ground_station.chains import (
     Box,
     ChainLimits,
@@ -30,6 +29,7 @@ from ground_station.chains import (
     TreePlan,
     plan_layout,
 )
+from uavrelay.limits import UavLimits
 
 Slot = tuple[float, float, float]
 

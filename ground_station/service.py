@@ -1,6 +1,6 @@
 """The ground station's decisions without I/O: when to reconfigure, the loss table, the published topology.
 
-Triggers (DESIGN.md §7): the first tick, every ``period_s``, a UAV lost or joined, and a link in use
+Triggers (design.md §7): the first tick, every ``period_s``, a UAV lost or joined, and a link in use
 whose measured (faded) loss goes beyond its limit (once per fade, not every tick it lasts).
 Capacities use the approximate losses at the current positions (the planes' value at t|t is the
 model's loss there) and the world's measured losses, so a faded link loses capacity.
@@ -17,10 +17,9 @@ from ground_station.chain_mode import ChainMode
 from ground_station.model import LossTable, Topology, loss_table
 from ground_station.reconfigure import reconfigure
 from splat.pathloss import PathLossModel
+from uavrelay.limits import chain_hops, link_name
 from uavrelay.messages import Tick, TopologyMsg
 from uavrelay.scenario import Scenario
-from world.dynamics import link_name
-from world.metrics import chain_hops
 
 
 @dataclass

@@ -4,7 +4,7 @@ A batch is a padded profile matrix: ``n`` (B,) intervals, ``step_m`` (B,) interv
 ``heights_m`` (B, P) with P ≥ max(n) + 1, row b valid in columns 0..n[b] (padding is ignored).
 The arithmetic follows NTIA's reference ITM 1.2.2 / v1.4 (QuickPfl, FindHorizons, ComputeDeltaH,
 LinearLeastSquaresFit) operation for operation wherever an ``int()`` truncation follows, so that
-integer boundaries fall where the reference puts them (PROPAGATION.md, "ITM details that bite").
+integer boundaries fall where the reference puts them (docs/propagation.md, "ITM details that bite").
 """
 
 from __future__ import annotations

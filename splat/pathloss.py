@@ -40,7 +40,7 @@ MAX_CHUNKS = 128
 
 @dataclass(frozen=True)
 class RadioParams:
-    """Longley-Rice parameters (DESIGN.md §6 defaults, SPLAT!'s .lrp order); fractions are 0–1."""
+    """Longley-Rice parameters (design.md §6 defaults, SPLAT!'s .lrp order); fractions are 0–1."""
 
     eps: float = 15.0
     sigma_s_per_m: float = 0.005

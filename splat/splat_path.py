@@ -2,7 +2,7 @@
 
 Sites are given as SPLAT! sees them: latitude (deg N) and longitude in degrees **West** (0–360), as
 written to and parsed from a ``.qth`` file (:func:`canonical_sites`). ``splat_profiles`` reproduces
-what SPLAT! hands to ITM (PROPAGATION.md): great circle on a 3959-mile sphere, one sample per
+what SPLAT! hands to ITM (docs/propagation.md): great circle on a 3959-mile sphere, one sample per
 lattice pixel in lat/lon index space, nearest lattice heights, and the last pass of the report loop,
 which drops the last regular sample and the receiver point. ``full_profiles`` samples the same great
 circle uniformly to the exact receiver point. Both return a padded :class:`ProfileBatch`.

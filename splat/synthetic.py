@@ -1,4 +1,4 @@
-"""Deterministic synthetic coastal terrain for the paper's scenarios (DESIGN.md §9), integer metres."""
+"""Deterministic synthetic coastal terrain for the paper's scenarios (design.md §9), integer metres."""
 
 from __future__ import annotations
 

@@ -24,7 +24,7 @@ def require_splat() -> None:
 
 @pytest.fixture(scope="session")
 def frame() -> EnuFrame:
-    """The scenarios' ENU origin (DESIGN.md §9)."""
+    """The scenarios' ENU origin (design.md §9)."""
     return EnuFrame(*DEFAULT_ORIGIN)
 
 

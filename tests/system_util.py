@@ -12,9 +12,9 @@ from typing import Any
 
 from uavrelay import keys
 from uavrelay.bus import Bus, BusConfig
-from uavrelay.launcher import Launch, free_port, start_router, stop_all
 from uavrelay.messages import Event, Message, Tick, TopologyMsg
 from uavrelay.scenario import load_scenario
+from uavrelay.tools.launcher import Launch, free_port, start_router, stop_all
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -16,11 +16,11 @@ from ground_station.chains import Layout
 from ground_station.planner import FleetPlan, service_probability
 from ground_station.service import GroundStation
 from splat.pathloss import PathLossModel
+from uavrelay.limits import HopLimits, chain_holds, chain_hops, link_name
 from uavrelay.messages import Tick, TopologyMsg, decode
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
-from world.dynamics import link_name
-from world.metrics import HopLimits, chain_holds, chain_hops, served
+from world.metrics import served
 
 LIMITS = HopLimits(110.0, 105.0, (112.0, 108.0))
 

@@ -1,4 +1,4 @@
-"""`uavrelay bench propagation --json` prints the report of DESIGN.md §10 (plumbing only, no timing)."""
+"""`uavrelay bench propagation --json` prints the report of design.md §10 (plumbing only, no timing)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import json
 import pytest
 from conftest import require_splat
 
-from uavrelay.bench.service import with_seed
-from uavrelay.cli import main
+from uavrelay.tools.bench.service import with_seed
+from uavrelay.tools.cli import main
 
 
 def test_propagation_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:

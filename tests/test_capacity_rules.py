@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from ground_station.capacity import capacities
 from ground_station.model import LossTable, loss_table
-from uavrelay.bench.topology import random_loss_table
+from uavrelay.tools.bench.topology import random_loss_table
 
 
 def _with_target_loss(t: LossTable, i: int, l: int, db: float) -> LossTable:

@@ -28,7 +28,7 @@ IMAGE = "uavrelay:latest"
 SPEED = 10.0  # realtime ×10: the 300 s scenario takes 30 s of wall time
 # The agent whose container is killed: UAV 4, at 90 s, before the scenario's own loss of it at 120 s.
 # Killing another UAV would leave two after 120 s, and the chain planner then serves one target well
-# rather than both badly (DESIGN §5): "every target served again" would not hold by design.
+# rather than both badly (design.md §5): "every target served again" would not hold by design.
 KILLED = 4
 KILL_AFTER_S = 90  # simulated seconds: killed once the world has logged this tick
 DETECT_S = 2.0  # wall seconds from the kill to the detection

@@ -13,9 +13,9 @@ import pytest
 
 from uavrelay import keys
 from uavrelay.bus import Bus, BusConfig
-from uavrelay.compose import render, write_compose
-from uavrelay.launcher import free_port
 from uavrelay.messages import Tick
+from uavrelay.tools.compose import render, write_compose
+from uavrelay.tools.launcher import free_port
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO1 = ROOT / "scenarios" / "paper_scenario1.toml"
@@ -90,7 +90,15 @@ def test_eight_uavs_need_no_hand_editing(tmp_path: Path) -> None:
     out.parent.mkdir()
     assert (
         subprocess.call(
-            [sys.executable, "-m", "uavrelay.cli", "compose", str(folder / "eight.toml"), "--out", str(out)]
+            [
+                sys.executable,
+                "-m",
+                "uavrelay.tools.cli",
+                "compose",
+                str(folder / "eight.toml"),
+                "--out",
+                str(out),
+            ]
         )
         == 0
     )
@@ -121,7 +129,7 @@ def test_a_terrain_file_outside_the_scenario_folder_is_refused(tmp_path: Path) -
 def test_the_router_of_a_run_ends_when_the_run_is_over() -> None:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     router = subprocess.Popen(
-        [sys.executable, "-m", "uavrelay.router", "--listen", endpoint, "--run", "r1"],
+        [sys.executable, "-m", "uavrelay.tools.router", "--listen", endpoint, "--run", "r1"],
         stdout=subprocess.PIPE,
         stderr=subprocess.DEVNULL,
     )

@@ -8,11 +8,12 @@ import pytest
 from agents.centralized import PairLink, solve_centralized
 from agents.closed_loop import LinkLimits, LoopLog, goals_for, run_closed_loop
 from agents.mpc import MpcPlanner, hard_violation
-from agents.problem import Airspace, MpcSettings, UavState
+from agents.problem import MpcSettings, UavState
 from splat.geo import EnuFrame
 from splat.pathloss import ItmModel
 from splat.terrain import SiteTerrain, Terrain
-from uavrelay.bench.mpc import BASE, LIMITS, PLAN, START, targets
+from uavrelay.limits import Airspace
+from uavrelay.tools.bench.mpc import BASE, LIMITS, PLAN, START, targets
 
 STEPS = 300
 

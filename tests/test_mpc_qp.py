@@ -11,11 +11,12 @@ from hypothesis import strategies as st
 
 from agents.mpc import MpcPlanner, MpcResult, hard_violation
 from agents.planes import Plane
-from agents.problem import Airspace, LinkGoal, MpcSettings, UavLimits, UavState
+from agents.problem import LinkGoal, MpcSettings, UavState
 from agents.qp import QpLayout, QpSolution, SubproblemQP
 from splat.geo import EnuFrame
 from splat.itm import free_space_loss_db
 from splat.terrain import SiteTerrain, Terrain
+from uavrelay.limits import Airspace, UavLimits
 
 LIMITS = UavLimits(26.9, 19.1)
 AIR = Airspace()

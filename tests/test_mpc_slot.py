@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from agents.mpc import MpcPlanner
-from agents.problem import Airspace, LinkGoal, MpcSettings, UavLimits, UavState
+from agents.problem import LinkGoal, MpcSettings, UavState
 from splat.geo import EnuFrame
 from splat.itm import free_space_loss_db
 from splat.terrain import SiteTerrain, Terrain
+from uavrelay.limits import Airspace, UavLimits
 
 
 class FreeSpace:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from world.metrics import HopLimits
+from uavrelay.limits import HopLimits
 from world.outage import LossFn, classify_tick, outage_causes
 
 LIMITS = HopLimits(110.0, 105.0, (108.0,))
@@ -44,7 +44,7 @@ def test_counts_start_at_first_service() -> None:
 
 
 def test_diagnose_names_a_missing_run_in_one_line(tmp_path, capsys) -> None:  # type: ignore[no-untyped-def]
-    from uavrelay.cli import main
+    from uavrelay.tools.cli import main
 
     assert main(["diagnose", str(tmp_path), "--scenario", "scenarios/paper_scenario1.toml"]) == 2
     err = capsys.readouterr().err.strip()

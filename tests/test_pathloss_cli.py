@@ -11,7 +11,7 @@ from conftest import require_splat
 from splat.dem_io import write_sdf_tiles
 from splat.geo import EnuFrame
 from splat.terrain import Terrain
-from uavrelay.cli import main
+from uavrelay.tools.cli import main
 
 ENU_ROWS = [
     "tx_x_m,tx_y_m,tx_z_m,rx_x_m,rx_y_m,rx_z_m,label",

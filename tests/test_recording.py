@@ -10,9 +10,9 @@ import pyarrow as pa
 import pytest
 import rerun.chunk as rrc
 
-from uavrelay import launcher
-from uavrelay.figures import DPI, FIG_SIZE_IN
-from uavrelay.recorder import TRAIL_EVERY
+from uavrelay.tools import launcher
+from uavrelay.tools.figures import DPI, FIG_SIZE_IN
+from uavrelay.tools.recorder import TRAIL_EVERY
 
 SCENARIO = Path("scenarios/paper_scenario1.toml")
 FIGURES = ("trajectories", "heights", "speeds", "reconfigurations")

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from uavrelay.cli import main
+from uavrelay.tools.cli import main
 
 
 def test_a_bench_report_file_names_its_machine_and_becomes_a_table(

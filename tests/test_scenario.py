@@ -9,8 +9,9 @@ from typing import Any
 
 import pytest
 
-from agents.problem import Airspace, MpcSettings
+from agents.problem import MpcSettings, mpc_settings
 from splat.pathloss import RadioParams
+from uavrelay.limits import Airspace
 from uavrelay.scenario import (
     AirspaceSpec,
     ClockSpec,
@@ -75,7 +76,7 @@ def test_paper_scenario1_has_the_papers_values() -> None:
     # v_max = 25, 25, 33, 33 m/s (Table 1) follows from S̄ and v̄_z, so α = 0.1 / v_max² by default
     v_max = [sc.to_uav_limits(u.id).v_max_mps for u in sc.uavs]
     assert v_max == pytest.approx([25, 25, 33, 33], abs=0.05)
-    mpc = sc.to_mpc_settings()
+    mpc = mpc_settings(sc)
     assert mpc.alpha_for(sc.to_uav_limits(sc.uavs[2].id)) == pytest.approx(0.1 / 33**2, rel=2e-3)
     assert (mpc.horizon, mpc.ts_s, mpc.lower_slack_max_db) == (10, 1.0, 20.0)
     assert sc.to_airspace() == Airspace(500, 5800, 1250, 5500, 600, 100)
@@ -127,7 +128,7 @@ def test_defaults_are_the_design_values() -> None:
     assert sc.base.pos_enu_m == (6000.0, 1000.0, 150.0) and sc.base.max_loss_db == 110.0
     assert sc.liveliness.lease_s == 1.0 and sc.events == ()
     d = MpcSettings()
-    m = sc.to_mpc_settings()
+    m = mpc_settings(sc)
     assert (m.horizon, m.samples, m.min_loss_plane, m.lower_slack_max_db) == (
         d.horizon,
         d.samples,

@@ -13,9 +13,9 @@ from test_recording import sim_times
 
 from uavrelay import keys
 from uavrelay.bus import Bus, BusConfig
-from uavrelay.launcher import Launch, free_port, start_router, stop_all
 from uavrelay.messages import Tick
 from uavrelay.scenario import load_scenario
+from uavrelay.tools.launcher import Launch, free_port, start_router, stop_all
 
 pytestmark = pytest.mark.slow
 
@@ -31,7 +31,7 @@ def test_sigterm_stops_every_process_with_exit_0_and_complete_files(tmp_path: Pa
         start_router(la)
         bus = Bus(BusConfig(endpoint=la.endpoint, run=la.run_id))
         bus.subscribe(keys.tick(la.run_id), Tick, lambda m, _k: obs.items.put((0.0, m)))
-        la.spawn("recorder", "uavrelay.recorder", *la.common(), "--out", str(tmp_path))
+        la.spawn("recorder", "uavrelay.tools.recorder", *la.common(), "--out", str(tmp_path))
         flags = ["--out", str(tmp_path), "--mode", "realtime", "--speed", "4", "--wait-recorder"]
         la.spawn("world", "world", *la.common(), *flags)
         la.spawn("ground_station", "ground_station", *la.common())

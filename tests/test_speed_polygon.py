@@ -10,8 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from agents.mpc import brake_plan, hard_violation
-from agents.problem import UavLimits
 from ground_station.planner import flight_time_s
+from uavrelay.limits import UavLimits
 
 SQUARE = UavLimits(20.4, 14.4)
 OCTAGON = UavLimits(20.4, 14.4, octagon=True)

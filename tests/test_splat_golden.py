@@ -58,7 +58,7 @@ def test_golden_sites_are_what_links_from_enu_gives(terrain: Terrain, frame: Enu
 
 
 def test_itwom_differs_from_longley_rice(terrain: Terrain, frame: EnuFrame) -> None:
-    """SPLAT!'s default ITWOM 3.0 is another model: the golden data show it (PROPAGATION.md)."""
+    """SPLAT!'s default ITWOM 3.0 is another model: the golden data show it (docs/propagation.md)."""
     itm = read_golden(golden_path(GOLDEN, "itm"))
     itwom = read_golden(golden_path(GOLDEN, "itwom"))
     assert np.array_equal(itm["tx_lat_deg"], itwom["tx_lat_deg"])

@@ -12,9 +12,9 @@ import pytest
 from system_util import SystemRun
 
 from uavrelay import keys
-from uavrelay.diagnose import diagnose
-from uavrelay.launcher import run as launch_run
 from uavrelay.messages import Event, Tick, TopologyMsg
+from uavrelay.tools.diagnose import diagnose
+from uavrelay.tools.launcher import run as launch_run
 
 pytestmark = pytest.mark.slow
 TIMING_KEYS = ("wall_s", "solve_ms", "step_ms_p50", "events_wall_clock")

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from ground_station.flows import path_edges
 from ground_station.model import LossTable, Topology, loss_table
 from ground_station.reconfigure import reconfigure
-from uavrelay.bench.topology import random_loss_table
+from uavrelay.tools.bench.topology import random_loss_table
 
 
 def brute_min_cut(cap: np.ndarray) -> float:

@@ -1,4 +1,4 @@
-"""`uavrelay bench topology --json` prints the report of DESIGN.md §10 (plumbing only, quick sizes)."""
+"""`uavrelay bench topology --json` prints the report of design.md §10 (plumbing only, quick sizes)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from uavrelay.cli import main
+from uavrelay.tools.cli import main
 
 
 def test_topology_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:

@@ -1,4 +1,4 @@
-"""Topology at the paper's geometry (DESIGN.md §9) with the ITM model: paths a radio engineer accepts."""
+"""Topology at the paper's geometry (design.md §9) with the ITM model: paths a radio engineer accepts."""
 
 from __future__ import annotations
 

@@ -13,7 +13,7 @@ from ground_station.flows import max_flow
 from ground_station.production import _milp_assign, lp_bound
 from ground_station.reconfigure import reconfigure
 from ground_station.search import search_assign
-from uavrelay.bench.topology import random_loss_table
+from uavrelay.tools.bench.topology import random_loss_table
 
 
 def caps(seed: int, m: int, n_t: int) -> np.ndarray:

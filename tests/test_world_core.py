@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from world.dynamics import DeepFade, Fading, TargetTrack, link_name
-from world.metrics import HopLimits, RunMetrics, chain_hops, served
+from uavrelay.limits import HopLimits, chain_hops, link_name
+from world.dynamics import DeepFade, Fading, TargetTrack
+from world.metrics import RunMetrics, served
 
 
 def test_moving_target_is_reported_every_30_s() -> None:

@@ -1,4 +1,4 @@
-"""Scenario schema (DESIGN.md §3, §6, §7, §9): frozen dataclasses loaded from TOML and validated at load."""
+"""Scenario schema (design.md §3, §6, §7, §9): frozen dataclasses loaded from TOML and validated at load."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from agents.planes import unit_samples
-from agents.problem import Airspace, MpcSettings, UavLimits
 from splat.pathloss import RadioParams
+from uavrelay.limits import Airspace, HopLimits, UavLimits
+from uavrelay.sampling import parse_sample_design
 from uavrelay.scenario_schema import (
     UAV_NODE,
     AirspaceSpec,
@@ -25,16 +25,11 @@ from uavrelay.scenario_schema import (
     OriginSpec,
     PropagationSpec,
     ReconfigurationSpec,
-    ScenarioError,
     TargetSpec,
     TerrainSpec,
     UavSpec,
-    checked,
-    internal,
-    parse_table,
-    to_data,
 )
-from world.metrics import HopLimits
+from uavrelay.schema_parse import ScenarioError, checked, internal, parse_table, to_data
 
 __all__ = [
     "AirspaceSpec",
@@ -132,20 +127,6 @@ class Scenario:
         """The airspace limits for the MPC."""
         return self.airspace.to_airspace()
 
-    def to_mpc_settings(self) -> MpcSettings:
-        """MPC settings with T_S = clock.tick_s."""
-        m = self.mpc
-        return MpcSettings(
-            horizon=m.horizon,
-            ts_s=self.clock.tick_s,
-            alpha=m.alpha,
-            samples=m.samples,
-            min_loss_plane=m.min_loss_plane,
-            lower_slack_max_db=m.lower_slack_max_db,
-            slot_weight=m.slot_weight,
-            slot_radius_m=m.slot_radius_m,
-        )
-
     def to_dict(self) -> dict[str, Any]:
         """TOML-compatible data that parses back to an equal scenario."""
         data = to_data(self)
@@ -226,7 +207,7 @@ def _check_basics(sc: Scenario, source: str) -> None:
             f"expected a number <= duration_s = {sc.duration_s:g}, got {sc.clock.tick_s:g}",
         )
     try:
-        unit_samples(sc.mpc.samples)
+        parse_sample_design(sc.mpc.samples)
     except ValueError:
         raise ScenarioError(
             source,

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from uavrelay.limits import link_name
+
 FloatArray = NDArray[np.float64]
 
 
@@ -50,11 +52,6 @@ class DeepFade:
     def active(self, t_s: float) -> bool:
         """True while the fade is on."""
         return self.t_s <= t_s < self.t_s + self.duration_s
-
-
-def link_name(a: str, b: str) -> str:
-    """Order-free link name of two nodes ('base|uav3')."""
-    return "|".join(sorted((a, b)))
 
 
 def _stable_seed(seed: int, name: str) -> list[int]:

@@ -1,58 +1,17 @@
 """Run metrics without I/O: service of each target, events and outages, hard limits, clearances, solves.
 
 A target is *served* at a tick when the current topology holds a chain base → … → target whose every
-hop's true (faded) loss is within that hop's limit (DESIGN.md §8).
+hop's true (faded) loss is within that hop's limit (design.md §8).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
-from world.dynamics import link_name
-
-
-@dataclass(frozen=True)
-class HopLimits:
-    """Loss limits (dB) of the hops of a chain: to the base, between UAVs, to each target."""
-
-    base_max_db: float
-    uav_max_db: float
-    target_max_db: tuple[float, ...]
-
-    def of(self, kind: str, target: int) -> float:
-        """The limit (dB) of a hop of kind "base" | "uav" | "target" in a chain to target index `target`."""
-        return {"base": self.base_max_db, "uav": self.uav_max_db}.get(kind, self.target_max_db[target])
-
-
-def chain_hops(path: list[int], target: int) -> list[tuple[str, str, str]]:
-    """Hops (a, b, kind) of the chain base → uav… → target (UAV ids, target index)."""
-    nodes = ["base", *(f"uav{u}" for u in path), f"target{target}"]
-    kinds = ["base"] + ["uav"] * (len(path) - 1) + ["target"]
-    return [(nodes[i], nodes[i + 1], kinds[i]) for i in range(len(nodes) - 1)]
-
-
-def chain_holds(path: Sequence[int], target: int, loss: Mapping[str, float], limits: HopLimits) -> bool:
-    """True if every hop of the chain has a loss (dB, by link name) within its limit (a missing one fails)."""
-    hops = chain_hops(list(path), target)
-    return all(loss.get(link_name(a, b), np.inf) <= limits.of(kind, target) for a, b, kind in hops)
-
-
-def chain_margins_db(
-    path: Sequence[int],
-    target: int,
-    node_pos: Mapping[str, np.ndarray],
-    limits: HopLimits,
-    loss_db: Callable[[np.ndarray, np.ndarray], np.ndarray],
-) -> np.ndarray:
-    """Each hop's limit minus its loss_db((n, 3) tx, (n, 3) rx) at the nodes' positions (ENU m), in dB."""
-    hops = chain_hops(list(path), target)
-    tx = np.array([node_pos[a] for a, _, _ in hops])
-    rx = np.array([node_pos[b] for _, b, _ in hops])
-    return np.array([limits.of(kind, target) for _, _, kind in hops]) - loss_db(tx, rx)
+from uavrelay.limits import HopLimits, chain_holds
 
 
 def served(
@@ -68,7 +27,7 @@ def served(
 
 @dataclass
 class RunMetrics:
-    """Accumulates per-tick facts and produces the summary of DESIGN.md §8."""
+    """Accumulates per-tick facts and produces the summary of design.md §8."""
 
     n_targets: int
     tick_s: float

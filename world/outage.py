@@ -1,4 +1,4 @@
-"""Why a target went unserved: each tick after first service classed by its best chain (DESIGN.md §8).
+"""Why a target went unserved: each tick after first service classed by its best chain (design.md §8).
 
 For each tick the chain of the topology in force with the most true (faded) margin on its worst hop
 is taken; if that margin is < 0 the tick is an outage, classed by the same chain's **model** loss at
@@ -15,8 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from world.dynamics import link_name
-from world.metrics import HopLimits, chain_hops, chain_margins_db
+from uavrelay.limits import HopLimits, chain_hops, chain_margins_db, link_name
 
 LossFn = Callable[[np.ndarray, np.ndarray], np.ndarray]  # (n, 3) tx, (n, 3) rx ENU m → (n,) dB
 

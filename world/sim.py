@@ -2,7 +2,7 @@
 
 The shell (``world/__main__.py``) owns the bus and the clock; this core decides who is live, builds
 each Tick, applies the UAVs' reports, evaluates the true (faded) loss of every link and records the
-metrics of DESIGN.md §8.
+metrics of design.md §8.
 """
 
 from __future__ import annotations
@@ -12,10 +12,11 @@ from typing import Any
 
 import numpy as np
 
+from uavrelay.limits import link_name
 from uavrelay.messages import Tick, TopologyMsg, UavReport
 from uavrelay.runtime import World
 from uavrelay.scenario import Scenario
-from world.dynamics import DeepFade, Fading, TargetTrack, link_name
+from world.dynamics import DeepFade, Fading, TargetTrack
 from world.metrics import RunMetrics, served
 
 

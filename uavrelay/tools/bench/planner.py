@@ -14,12 +14,12 @@ from typing import Any
 import numpy as np
 
 from ground_station.chain_mode import ChainMode
-from uavrelay.bench.common import summary
 from uavrelay.runtime import build_world
 from uavrelay.scenario import load_scenario
+from uavrelay.tools.bench.common import summary
 from world.sim import WorldSim
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 REPLAN_T_S = (60.0, 120.0, 180.0, 240.0)
 
 

@@ -7,9 +7,9 @@ import json
 import sys
 from pathlib import Path
 
-from uavrelay.bench import mpc, planner, propagation, service, topology
-from uavrelay.bench import run as run_bench
-from uavrelay.bench.common import format_table, report, write_whole
+from uavrelay.tools.bench import mpc, planner, propagation, service, topology
+from uavrelay.tools.bench import run as run_bench
+from uavrelay.tools.bench.common import format_table, report, write_whole
 
 BENCHES = {
     "propagation": propagation.run,

@@ -2,7 +2,7 @@
 
 It shows progress, SIGKILLs the agent of a "lost" event at its time and starts a joining agent at
 its time, stops everything at the end or on Ctrl-C, and exits non-zero naming any process that died
-unexpectedly. Each process logs to ``DIR/logs/<name>.log``. A recorder (``uavrelay.recorder``) turns
+unexpectedly. Each process logs to ``DIR/logs/<name>.log``. A recorder (``uavrelay.tools.recorder``) turns
 the bus into ``DIR/recording.rrd``; the world waits for it; ``DIR/figures/`` is drawn at the end.
 """
 
@@ -22,9 +22,9 @@ from pathlib import Path
 
 from uavrelay import keys
 from uavrelay.bus import Bus, BusConfig
-from uavrelay.figures import make_figures
 from uavrelay.messages import Event, Tick
 from uavrelay.scenario import Scenario, load_scenario
+from uavrelay.tools.figures import make_figures
 
 JOIN_LEAD_S = 3.0  # start a joining agent this much simulated time early (it needs a moment to boot)
 READY_TIMEOUT_S = 60.0
@@ -92,7 +92,7 @@ def start_router(launch: Launch) -> None:
     logs = launch.out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     p = subprocess.Popen(
-        [sys.executable, "-m", "uavrelay.router", "--listen", launch.endpoint],
+        [sys.executable, "-m", "uavrelay.tools.router", "--listen", launch.endpoint],
         stdout=subprocess.PIPE,
         stderr=(logs / "router.log").open("ab"),
         stdin=subprocess.DEVNULL,
@@ -157,7 +157,7 @@ def run(
         ]
         if recording:
             world_flags.append("--wait-recorder")
-            launch.spawn("recorder", "uavrelay.recorder", *launch.common(), "--out", str(out))
+            launch.spawn("recorder", "uavrelay.tools.recorder", *launch.common(), "--out", str(out))
         launch.spawn("world", "world", *launch.common(), *world_flags)
         launch.spawn("ground_station", "ground_station", *launch.common())
         for u in scn.uavs:

@@ -1,6 +1,6 @@
 """`uavrelay bench mpc`: one UAV's MPC step (N = 10, three links) in a closed loop of paper scenario 1.
 
-Split into sampling, path loss, LPs and QP; and P_0 against the sum of the P_i (DESIGN.md §10).
+Split into sampling, path loss, LPs and QP; and P_0 against the sum of the P_i (design.md §10).
 """
 
 from __future__ import annotations
@@ -14,14 +14,15 @@ from agents.centralized import PairLink, solve_centralized
 from agents.closed_loop import LinkLimits, RelayPlan, goals_for, run_closed_loop
 from agents.mpc import MpcPlanner, reach_box
 from agents.planes import unit_samples
-from agents.problem import Airspace, MpcSettings, UavLimits, UavState
+from agents.problem import MpcSettings, UavState
 from splat.geo import EnuFrame
 from splat.pathloss import ItmModel
 from splat.synthetic import DEFAULT_ORIGIN, synthetic_terrain
 from splat.terrain import SiteTerrain
-from uavrelay.bench.common import summary
+from uavrelay.limits import Airspace, UavLimits
+from uavrelay.tools.bench.common import summary
 
-# Paper scenario 1 (DESIGN.md §9), with a topology in which UAVs 3 and 4 keep three links each.
+# Paper scenario 1 (design.md §9), with a topology in which UAVs 3 and 4 keep three links each.
 LIMITS = {
     1: UavLimits(20.4, 14.4),
     2: UavLimits(20.4, 14.4),

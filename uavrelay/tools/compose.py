@@ -81,7 +81,7 @@ def compose_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: 
         "    pull_policy: never",
         "    init: true",
         "    command: "
-        + _flow(["python", "-m", "uavrelay.router", "--listen", f"tcp/0.0.0.0:{PORT}", "--run", run]),
+        + _flow(["python", "-m", "uavrelay.tools.router", "--listen", f"tcp/0.0.0.0:{PORT}", "--run", run]),
         "    healthcheck:",
         "      test: "
         + _flow(
@@ -102,7 +102,7 @@ def compose_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: 
         "  recorder:",
         "    <<: *uavrelay",
         "    command: "
-        + _flow(["python", "-m", "uavrelay.recorder", "--scenario", in_scn, *bus, "--out", out]),
+        + _flow(["python", "-m", "uavrelay.tools.recorder", "--scenario", in_scn, *bus, "--out", out]),
     ]
     for u in scn.uavs:
         lines.append("")

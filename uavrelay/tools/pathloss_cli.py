@@ -27,7 +27,7 @@ class InputError(ValueError):
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The pathloss command's flags (ITM defaults: DESIGN.md §6)."""
+    """The pathloss command's flags (ITM defaults: design.md §6)."""
     d = RadioParams()
     p.add_argument(
         "--terrain", required=True, help=".hgt/.sdf file, a directory of tiles, or synthetic[:SEED]"

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from uavrelay.bench.common import write_whole
+from uavrelay.tools.bench.common import write_whole
 
 HEADER = """# Results
 

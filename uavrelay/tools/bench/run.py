@@ -7,10 +7,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from uavrelay.bench.common import summary
-from uavrelay.launcher import run as launch_run
+from uavrelay.tools.bench.common import summary
+from uavrelay.tools.launcher import run as launch_run
 
-SCENARIO = Path(__file__).resolve().parents[2] / "scenarios" / "paper_scenario1.toml"
+SCENARIO = Path(__file__).resolve().parents[3] / "scenarios" / "paper_scenario1.toml"
 
 
 def _one(mode: str, speed: float | None, duration: float | None, recording: bool = True) -> dict[str, Any]:

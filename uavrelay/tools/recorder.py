@@ -1,4 +1,4 @@
-"""`python -m uavrelay.recorder --scenario F --out DIR`: turn every message of a run into DIR/recording.rrd.
+"""`python -m uavrelay.tools.recorder --scenario F --out DIR`: every message of a run into DIR/recording.rrd.
 
 One process subscribes to the whole bus and logs one Rerun recording on the simulation timeline
 ``sim_time`` (seconds of Tick.t_s): the terrain mesh, base and targets, each UAV's position, trail and
@@ -337,7 +337,7 @@ class Recorder:
 
 def main(argv: list[str] | None = None) -> int:
     """Parse flags, record the run, close the file; returns 0."""
-    p = argparse.ArgumentParser(prog="python -m uavrelay.recorder", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m uavrelay.tools.recorder", description=__doc__)
     p.add_argument("--scenario", required=True, type=Path, help="scenario TOML file")
     p.add_argument("--out", required=True, type=Path, help="run directory (DIR/recording.rrd)")
     add_bus_flags(p)

@@ -1,7 +1,8 @@
 """DIR/figures/*.png (matplotlib, Agg) of a finished run: from trajectories.csv, summary.json, the scenario.
 
-The paper's checklist (DESIGN.md §8): trajectories over the terrain map, heights, speeds and the relay
-paths at each reconfiguration. The scenario (terrain, base, targets) is the one named by
+The paper's checklist (design.md §8): trajectories over the terrain map, heights, speeds, the relay
+paths at each reconfiguration, local costs, and the path loss of each routed hop against its limit
+(``figure_losses``). The scenario (terrain, base, targets) is the one named by
 DIR/scenario.toml when present, else the path given.
 """
 
@@ -35,9 +36,10 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from uavrelay.recorder import terrain_grid
     from uavrelay.runtime import build_world
     from uavrelay.scenario import load_scenario
+    from uavrelay.tools.figure_losses import draw_routed_losses
+    from uavrelay.tools.recorder import terrain_grid
 
     run_dir = Path(run_dir)
     traj_path, summary_path = run_dir / "trajectories.csv", run_dir / "summary.json"
@@ -157,36 +159,17 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
     ax.legend(fontsize=8)
     save(fig, "costs")
 
-    losses = _read_rows(run_dir / "losses.csv")
-    panels = [("UAV–base", "base", scn.base.max_loss_db)]
-    panels += [(f"UAV–{t.name}", f"target{l}", t.max_loss_db) for l, t in enumerate(scn.targets)]
-    panels.append(("UAV–UAV", "uav", scn.links.uav_max_loss_db))
-    fig, axes = plt.subplots(2, 2, figsize=FIG_SIZE_IN, dpi=DPI, squeeze=False)
-    for ax, (title, kind, limit) in zip(axes.ravel(), panels[:4], strict=False):
-        series: dict[str, tuple[list[float], list[float]]] = {}
-        for r in losses:
-            end_a, _, end_b = r["link"].partition("|")
-            if kind == "uav":
-                if not (end_a.startswith("uav") and end_b.startswith("uav")):
-                    continue
-            elif kind not in (end_a, end_b):
-                continue
-            ts, vs = series.setdefault(r["link"], ([], []))
-            ts.append(float(r["t_s"]))
-            vs.append(float(r["loss_db"]))
-        for name, (ts, vs) in sorted(series.items()):
-            ax.plot(ts, vs, lw=1, label=name.replace(f"|{kind}", "").replace(f"{kind}|", ""))
-        ax.axhline(limit, color="k", ls="--", lw=1)
-        if kind == "uav":
-            ax.axhline(scn.links.uav_min_loss_db, color="k", ls=":", lw=1)
-        ax.set_title(f"{title} (limit {limit:.0f} dB)", fontsize=8)
-        ax.set_ylim(60, 200)
-        ax.tick_params(labelsize=7)
-        ax.legend(fontsize=5, ncol=2)
-    for ax in axes.ravel()[len(panels) :]:
-        ax.axis("off")
-    fig.suptitle(f"{scn.name}: path losses and their limits")
-    fig.tight_layout()
+    fig = draw_routed_losses(
+        plt,
+        _read_rows(run_dir / "losses.csv"),
+        reconf,
+        [t.name for t in scn.targets],
+        scn.to_hop_limits(),
+        t_end,
+        f"{scn.name}: path loss of each routed hop against its limit",
+        FIG_SIZE_IN,
+        DPI,
+    )
     save(fig, "losses")
     return written
 

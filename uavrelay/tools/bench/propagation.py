@@ -1,5 +1,5 @@
 """`uavrelay bench propagation`: links/s of the itm backend by batch size, the real SPLAT! on the same
-links in the same run, their ratio, and the peak memory of 100 000 links (DESIGN.md §10)."""
+links in the same run, their ratio, and the peak memory of 100 000 links (design.md §10)."""
 
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ from splat.pathloss import ItmModel, links_from_enu
 from splat.splat_runner import SplatModel, splat_available
 from splat.synthetic import DEFAULT_ORIGIN, synthetic_terrain
 from splat.terrain import SiteTerrain
-from uavrelay.bench.common import summary, time_runs
+from uavrelay.tools.bench.common import summary, time_runs
 
 BATCHES = (1, 100, 1000, 10000)
 LINKS_PER_RUN = 3000  # each run evaluates at least this many links (batch=10000: one batch)

@@ -1,4 +1,4 @@
-"""Benchmark plumbing: repeated timing, statistics and the JSON report of DESIGN.md §10."""
+"""Benchmark plumbing: repeated timing, statistics and the JSON report of design.md §10."""
 
 from __future__ import annotations
 
@@ -68,7 +68,7 @@ def summary(
 
 def commit_id() -> str:
     """The project's git commit (with "-dirty" for uncommitted changes), or "unknown" outside git."""
-    top = Path(__file__).resolve().parents[2]
+    top = Path(__file__).resolve().parents[3]
     try:
         head = subprocess.run(
             ["git", "-C", str(top), "rev-parse", "--short=12", "HEAD"],

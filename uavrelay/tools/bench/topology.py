@@ -1,5 +1,5 @@
 """`uavrelay bench topology`: seconds per reconfiguration, production for M ∈ {4, 8, 16, 32}, L ∈ {2, 4}
-and the paper's exhaustive reference for M ≤ 5, on seeded random loss tables (DESIGN.md §10)."""
+and the paper's exhaustive reference for M ≤ 5, on seeded random loss tables (design.md §10)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import numpy as np
 from ground_station.model import LossTable, Topology, loss_table
 from ground_station.production import lp_bound
 from ground_station.reconfigure import reconfigure
-from uavrelay.bench.common import summary, time_runs
+from uavrelay.tools.bench.common import summary, time_runs
 
 SIZES = (4, 8, 16, 32)
 TARGETS = (2, 4)

@@ -16,10 +16,10 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from uavrelay.bench.common import summary
-from uavrelay.launcher import run as launch_run
+from uavrelay.tools.bench.common import summary
+from uavrelay.tools.launcher import run as launch_run
 
-SCENARIOS = Path(__file__).resolve().parents[2] / "scenarios"
+SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 NAMES = ("paper_scenario1", "paper_scenario2")
 GOAL_SERVED = 0.9
 GOAL_FIRST_RATIO = 1.5

@@ -1,4 +1,4 @@
-"""`python -m uavrelay.router --listen tcp/127.0.0.1:7447`: the Zenoh router, opened by our own code.
+"""`python -m uavrelay.tools.router --listen tcp/127.0.0.1:7447`: the Zenoh router, opened by our own code.
 
 With ``--run RUN`` it also ends by itself once that run is over: after the world's final tick, as soon
 as every liveliness token of the run (agents, ground station, recorder, world) is gone, or at the
@@ -62,7 +62,7 @@ class RunWatch:
 
 def main(argv: list[str] | None = None) -> int:
     """Open a router and keep it until SIGTERM or SIGINT (or, with --run, the end of that run)."""
-    p = argparse.ArgumentParser(prog="python -m uavrelay.router", description=__doc__)
+    p = argparse.ArgumentParser(prog="python -m uavrelay.tools.router", description=__doc__)
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help="endpoint to listen on")
     p.add_argument("--lease-ms", type=int, default=1000)
     p.add_argument("--run", default=None, help="end when this run is over (compose)")

@@ -10,9 +10,9 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from uavrelay import compose, diagnose, launcher, pathloss_cli
-from uavrelay.bench import cli as bench_cli
-from uavrelay.bench import report as report_cli
+from uavrelay.tools import compose, diagnose, launcher, pathloss_cli
+from uavrelay.tools.bench import cli as bench_cli
+from uavrelay.tools.bench import report as report_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -49,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def figures(args: argparse.Namespace) -> int:
     """Draw DIR/figures/*.png of a finished run (after a compose run, say); returns 0."""
-    from uavrelay.figures import make_figures
+    from uavrelay.tools.figures import make_figures
 
     for path in make_figures(args.run_dir, args.scenario):
         print(path)

@@ -1,1 +1,0 @@
-"""Benchmarks run by `uavrelay bench NAME --json` (format: DESIGN.md §10)."""

@@ -1,0 +1,1 @@
+"""Benchmarks run by `uavrelay bench NAME --json` (format: design.md §10)."""
