@@ -49,13 +49,22 @@ class SystemRun:
     """Router, world, ground station and agents of a scenario as real processes, plus an observer."""
 
     def __init__(
-        self, scenario: str, out: Path, *, mode: str, speed: float = 1.0, duration: float = 60.0
+        self,
+        scenario: str,
+        out: Path,
+        *,
+        mode: str,
+        speed: float = 1.0,
+        duration: float = 60.0,
+        without: frozenset[int] = frozenset(),
     ) -> None:
+        """`without`: UAVs whose agent is not started (a test may stand in for them on the bus)."""
         path = ROOT / "scenarios" / scenario
         self.launch = Launch(
             load_scenario(path), path, out, f"tcp/127.0.0.1:{free_port()}", "test", mode, speed, duration
         )
         self.obs = Observed()
+        self.without = without
         self.bus: Bus | None = None
 
     def __enter__(self) -> SystemRun:
@@ -79,7 +88,7 @@ class SystemRun:
         la.spawn("world", "world", *la.common(), *flags)
         la.spawn("ground_station", "ground_station", *la.common())
         for u in la.scn.uavs:
-            if u.start_t_s <= 0:
+            if u.start_t_s <= 0 and u.id not in self.without:
                 la.spawn(f"uav{u.id}", "agents", *la.common(), "--uav", str(u.id))
         return self
 

@@ -45,6 +45,8 @@ class RunMetrics:
     slack_max: dict[str, float] = field(default_factory=dict)
     slack_ticks_nonzero: int = 0
     missed_reports: int = 0
+    command_breaches: dict[int, int] = field(default_factory=dict)  # uav → commands held to its limits
+    report_offset_m: float = 0.0  # largest gap between a UAV's reported position and the world's
 
     def record_service(self, t_s: float, served_now: list[bool]) -> None:
         """Which targets were served at t_s."""
@@ -66,6 +68,12 @@ class RunMetrics:
         """Largest excess of the velocity and acceleration limits seen in a tick (0 if none)."""
         self.speed_excess = max(self.speed_excess, speed_excess_mps)
         self.accel_excess = max(self.accel_excess, accel_excess_mps2)
+
+    def record_command(self, uav: int, breach: bool, report_offset_m: float) -> None:
+        """One command: held to the hard limits or not; how far the UAV's reported position was off (m)."""
+        if breach:
+            self.command_breaches[uav] = self.command_breaches.get(uav, 0) + 1
+        self.report_offset_m = max(self.report_offset_m, report_offset_m)
 
     def record_solve(self, solve_ms: float, step_ms: float, status: str, slacks: dict[str, float]) -> None:
         """One UAV's solve at a tick."""
@@ -116,6 +124,11 @@ class RunMetrics:
             "events": self.events,
             "reconfigurations": self.reconfigurations,
             "hard_violations": {"speed_mps": self.speed_excess, "accel_mps2": self.accel_excess},
+            "command_breaches": {
+                "total": sum(self.command_breaches.values()),
+                "by_uav": {str(u): n for u, n in sorted(self.command_breaches.items())},
+                "max_report_offset_m": self.report_offset_m,
+            },
             "min_ground_clearance_m": self.min_clearance_m,
             "min_separation_m": self.min_separation_m,
             "solve_ms": {

@@ -18,6 +18,7 @@ from uavrelay.runtime import World
 from uavrelay.scenario import Scenario
 from world.dynamics import DeepFade, Fading, TargetTrack
 from world.metrics import RunMetrics, served
+from world.physics import apply_command
 
 
 @dataclass
@@ -155,18 +156,23 @@ class WorldSim:
             self.metrics.record_motion(pos, dict(zip(pos, map(float, ground), strict=True)))
 
     def apply(self, rep: UavReport) -> None:
-        """A UAV's report: its new state; hard-limit excess against its limits; solve statistics."""
+        """A UAV's report: its commanded velocity held to its hard limits and integrated (world/physics.py);
+        the command's excess, breaches, how far the reported position was off; solve statistics."""
         u = self.uavs.get(rep.uav)
         if u is None or rep.uav in self.lost:
             return
-        lim = self.scn.to_uav_limits(rep.uav)
-        v = np.asarray(rep.vel_mps, dtype=np.float64)
-        speed = lim.speed_excess_mps(v)
-        accel = float(np.max(np.abs(v - u.vel) - self.scn.clock.tick_s * np.asarray(lim.accel_mps2)))
-        self.metrics.record_limits(max(speed, 0.0), max(accel, 0.0))
+        ts = self.scn.clock.tick_s
+        cmd = apply_command(
+            np.asarray(rep.vel_mps, dtype=np.float64), u.vel, self.scn.to_uav_limits(rep.uav), ts
+        )
+        self.metrics.record_limits(max(cmd.speed_excess_mps, 0.0), max(cmd.accel_excess_mps2, 0.0))
         self.metrics.record_solve(rep.solve_ms, rep.step_ms, rep.status, rep.slacks)
-        u.pos = np.asarray(rep.pos_enu_m, dtype=np.float64)
-        u.vel = v
+        pos = u.pos + ts * cmd.vel_mps  # (1)–(2): the world integrates; the report's position is not taken
+        reported = np.asarray(rep.pos_enu_m, dtype=np.float64)
+        offset = float(np.linalg.norm(reported - pos)) if np.all(np.isfinite(reported)) else float("inf")
+        self.metrics.record_command(rep.uav, cmd.breach, offset)
+        u.pos = pos
+        u.vel = cmd.vel_mps
         self.drops_by_process[f"uav{rep.uav}"] = rep.drops
 
     def adopt_topology(self, msg: TopologyMsg) -> None:
