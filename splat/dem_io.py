@@ -12,6 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from splat.errors import TerrainError
+from splat.families import is_family_spec, terrain_from_family_spec
 from splat.geo import EnuFrame
 from splat.synthetic import synthetic_terrain
 from splat.terrain import Terrain
@@ -215,7 +216,7 @@ def _read_any(path: Path) -> Terrain:
 
 
 def load_terrain(spec: str, frame: EnuFrame | None) -> Terrain:
-    """Terrain from a spec: a .hgt/.sdf file, a directory of tiles (mosaic), or synthetic[:SEED] + frame."""
+    """Terrain from a spec: .hgt/.sdf file, tile directory (mosaic), synthetic[:SEED] or family:NAME:SEED."""
     if spec == "synthetic" or spec.startswith("synthetic:"):
         seed_text = spec.partition(":")[2] or "1"
         try:
@@ -225,6 +226,10 @@ def load_terrain(spec: str, frame: EnuFrame | None) -> Terrain:
         if frame is None:
             raise TerrainError(f"{spec}: synthetic terrain needs an ENU frame (the scenario origin)")
         return synthetic_terrain(frame, seed)
+    if is_family_spec(spec):
+        if frame is None:
+            raise TerrainError(f"{spec}: a family terrain needs an ENU frame (the scenario origin)")
+        return terrain_from_family_spec(spec, frame)
     path = Path(spec)
     if path.is_dir():
         files = sorted(

@@ -37,7 +37,7 @@ def _gaussians(x: FloatArray, y: FloatArray, params: FloatArray) -> FloatArray:
     return out
 
 
-def _lattice_box(
+def lattice_box(
     frame: EnuFrame, ppd: int, extent_enu_m: tuple[float, float, float, float]
 ) -> tuple[int, int, int, int]:
     """Global lattice index box (row_lo, row_hi, col_lo, col_hi) whose lat/lon box covers the ENU box."""
@@ -87,7 +87,7 @@ def synthetic_terrain(
     if not (x_max > x_min and y_max > y_min) or max(map(abs, (x_min, x_max, y_min, y_max))) > 100_000.0:
         raise TerrainError(f"synthetic:{seed}: bad ENU extent {extent_enu_m} (need min < max, within 100 km)")
     rng = np.random.default_rng(seed)
-    r_lo, r_hi, c_lo, c_hi = _lattice_box(frame, ppd, (x_min, x_max, y_min, y_max))
+    r_lo, r_hi, c_lo, c_hi = lattice_box(frame, ppd, (x_min, x_max, y_min, y_max))
     lat = np.arange(r_lo, r_hi + 1, dtype=np.float64) / ppd
     lon = np.arange(c_lo, c_hi + 1, dtype=np.float64) / ppd
     x, y = frame.to_enu(lat[:, None], lon[None, :])

@@ -126,7 +126,7 @@ def compose_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: 
 def _check_terrain(scenario: Path) -> None:
     """A terrain file must be given relative to the scenario, inside its folder (the folder is mounted)."""
     raw = tomllib.loads(scenario.read_text()).get("terrain", {}).get("spec", "synthetic")
-    if raw == "synthetic" or str(raw).startswith("synthetic:"):
+    if raw == "synthetic" or str(raw).startswith(("synthetic:", "family:")):
         return
     inside = (scenario.parent / raw).resolve()
     if Path(raw).is_absolute() or not inside.is_relative_to(scenario.parent.resolve()):

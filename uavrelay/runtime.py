@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from splat.dem_io import load_terrain
+from splat.families import is_family_spec, terrain_from_family_spec
 from splat.geo import EnuFrame
 from splat.pathloss import ItmModel
 from splat.synthetic import synthetic_terrain
@@ -37,6 +38,8 @@ def build_world(scn: Scenario) -> World:
     spec = scn.terrain.spec
     if spec == "synthetic" or spec.startswith("synthetic:"):
         terrain = synthetic_terrain(frame, int(spec.partition(":")[2] or 1), ppd=scn.terrain.ppd)
+    elif is_family_spec(spec):
+        terrain = terrain_from_family_spec(spec, frame, scn.terrain.ppd)
     else:
         terrain = load_terrain(spec, frame)
     model = ItmModel(terrain, frame, scn.radio_params(), profile=scn.propagation.profile)

@@ -10,6 +10,7 @@ from typing import Any
 
 from agents.planes import unit_samples
 from agents.problem import Airspace, MpcSettings, UavLimits
+from splat.families import is_family_spec, parse_family_spec
 from splat.pathloss import RadioParams
 from uavrelay.scenario_schema import (
     UAV_NODE,
@@ -183,7 +184,7 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
 
 
 def _resolve_terrain(terrain: TerrainSpec, source: str) -> TerrainSpec:
-    """Check a synthetic spec's seed, or make a terrain path absolute against the scenario's folder."""
+    """Check a synthetic or family spec, or make a terrain path absolute against the scenario's folder."""
     spec = terrain.spec
     if spec == "synthetic" or spec.startswith("synthetic:"):
         seed = spec.partition(":")[2] or "1"
@@ -192,9 +193,17 @@ def _resolve_terrain(terrain: TerrainSpec, source: str) -> TerrainSpec:
                 source, "terrain.spec", f"expected synthetic:SEED with an integer SEED >= 0, got {spec!r}"
             )
         return terrain
+    if is_family_spec(spec):
+        try:
+            parse_family_spec(spec)
+        except ValueError as exc:
+            raise ScenarioError(source, "terrain.spec", str(exc)) from None
+        return terrain
     if not spec.strip():
         raise ScenarioError(
-            source, "terrain.spec", 'expected "synthetic[:SEED]" or a .hgt/.sdf path or folder'
+            source,
+            "terrain.spec",
+            'expected "synthetic[:SEED]", "family:NAME:SEED" or a .hgt/.sdf path or folder',
         )
     path = Path(spec).expanduser()
     if not path.is_absolute():

@@ -268,10 +268,10 @@ class OriginSpec:
 
 @dataclass(frozen=True)
 class TerrainSpec:
-    """Terrain: 'synthetic[:SEED]' or a .hgt/.sdf file or tile folder (relative to the scenario file)."""
+    """Terrain: 'synthetic[:SEED]', 'family:NAME:SEED' (splat.families) or a .hgt/.sdf file or tile folder."""
 
     spec: str = "synthetic:1"
-    ppd: int = checked(1200, choices=(1200, 3600))  # posts per degree of the synthetic terrain
+    ppd: int = checked(1200, choices=(1200, 3600))  # posts per degree of a synthetic or family terrain
 
 
 @dataclass(frozen=True)
