@@ -13,6 +13,7 @@ from pathlib import Path
 from uavrelay import compose, diagnose, launcher, pathloss_cli
 from uavrelay.bench import cli as bench_cli
 from uavrelay.bench import report as report_cli
+from uavrelay.bound import cli as bound_cli
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -31,6 +32,9 @@ def build_parser() -> argparse.ArgumentParser:
     b = sub.add_parser("bench", help="benchmarks, JSON on stdout (docs/design.md §10)")
     bench_cli.add_arguments(b)
     b.set_defaults(func=bench_cli.main)
+    bd = sub.add_parser("bound", help="placement bound: fewest relays per target on a lattice (JSON rows)")
+    bound_cli.add_arguments(bd)
+    bd.set_defaults(func=bound_cli.main)
     rp = sub.add_parser("report", help="write docs/results.md from the benchmarks' JSON (docs/results/)")
     report_cli.add_arguments(rp)
     rp.set_defaults(func=report_cli.main)
