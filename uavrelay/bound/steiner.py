@@ -132,6 +132,8 @@ def steiner_milp(
         corr = (d_base != UNREACHED) & (d_t != UNREACHED) & (d_base + d_t <= upper + 1)
         arc = corr[coo.row] & corr[coo.col]
         comms.append((corr, coo.row[arc], coo.col[arc], t.idx[corr[t.idx]]))
+    if not comms:  # every target is reached from the base directly
+        return 0, 0, 0, True
     nodes = np.flatnonzero(np.logical_or.reduce([c[0] for c in comms]))
     pos = np.full(graph.n, -1, dtype=np.int64)
     pos[nodes] = np.arange(nodes.size)
