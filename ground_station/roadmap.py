@@ -61,7 +61,7 @@ def candidates(spec: LatticeSpec, height: HeightFn) -> FloatArray:
 
     def axis(lo: float, hi: float) -> FloatArray:
         n = int(np.floor((hi - lo) / spec.step_m + 1e-9))
-        return lo + 0.5 * ((hi - lo) - n * spec.step_m) + spec.step_m * np.arange(n + 1)
+        return np.asarray(lo + 0.5 * ((hi - lo) - n * spec.step_m) + spec.step_m * np.arange(n + 1), float)
 
     gx, gy = np.meshgrid(axis(spec.x_min_m, spec.x_max_m), axis(spec.y_min_m, spec.y_max_m), indexing="ij")
     x, y = gx.ravel(), gy.ravel()

@@ -126,7 +126,11 @@ def test_widest_chain_is_a_k_relay_chain_with_its_weakest_margin() -> None:
 def test_hop_graph_applies_margin_and_lower_bound() -> None:
     pts = np.zeros((3, 3))
     losses = RoadmapLosses(
-        pts, np.array([0, 0, 1]), np.array([1, 2, 2]), np.array([101.0, 103.0, 80.0]), np.array([0, 1]),
+        pts,
+        np.array([0, 0, 1]),
+        np.array([1, 2, 2]),
+        np.array([101.0, 103.0, 80.0]),
+        np.array([0, 1]),
         np.array([106.0, 108.0]),
     )
     g = hop_graph(losses, base_max_db=110.0, uav_max_db=105.0, uav_min_db=85.0, margin_db=3.0)
@@ -157,8 +161,8 @@ def test_cache_returns_identical_losses_and_is_keyed(tmp_path: Path) -> None:
     other = {"radio": {"f_mhz": 2450.0}, "lattice": 400.0}
     _, hit3 = cached_losses(tmp_path, other, lambda: roadmap_losses(pts, np.zeros(3), loss, 900.0, 1500.0))
     assert not hit3 and len(calls) > n_calls
-    for f in tmp_path.glob("*.npz"):  # a damaged file is recomputed, not used
-        f.write_bytes(b"not a zip")
+    for npz in tmp_path.glob("*.npz"):  # a damaged file is recomputed, not used
+        npz.write_bytes(b"not a zip")
     _, hit4 = cached_losses(tmp_path, desc, lambda: roadmap_losses(pts, np.zeros(3), loss, 900.0, 1500.0))
     assert not hit4
     assert not list(tmp_path.glob(".*"))  # no temporary files left

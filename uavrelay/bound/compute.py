@@ -70,10 +70,24 @@ def target_at(scn: Scenario, index: int, t_s: float) -> np.ndarray:
     )
 
 
+def model_version() -> str:
+    """SHA-256 (16 hex) of the terrain and propagation sources, so a change to them misses the cache."""
+    import hashlib
+
+    import splat
+
+    root = Path(splat.__file__).parent
+    h = hashlib.sha256()
+    for name in sorted(p.name for p in root.glob("*.py")):
+        h.update(name.encode() + (root / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
 def _description(scn: Scenario, spec: LatticeSpec, uav_range: float, base_range: float) -> dict[str, Any]:
     """What determines the static losses (the cache key)."""
     return {
         "version": CACHE_VERSION,
+        "model": model_version(),
         "terrain": scn.terrain.spec,
         "ppd": scn.terrain.ppd,
         "origin": [scn.origin.lat_deg, scn.origin.lon_deg],
