@@ -19,7 +19,7 @@ export UAVRELAY_RUNS ?= $(CURDIR)/runs
 UP_FILE   = $(if $(filter scenarios/paper_scenario1.toml,$(SCENARIO)),docker-compose.yml,build/compose/$(basename $(notdir $(SCENARIO))).yml)
 UP        = $(COMPOSE) -p uavrelay -f $(UP_FILE)
 
-.PHONY: help setup test run view bench report lint golden clean wheelhouse image compose up test-compose
+.PHONY: help setup test run view bench bound report lint golden clean wheelhouse image compose up test-compose
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -48,6 +48,9 @@ BENCHES ?= propagation mpc topology planner run service
 bench: $(STAMP)  ## run every benchmark, writing docs/results/<name>.json (BENCHES=... for some)
 	@for b in $(BENCHES); do echo "bench $$b" >&2; \
 	  $(VENV)/bin/uavrelay bench $$b --json --out docs/results/$$b.json >/dev/null || exit 1; done
+
+bound: $(STAMP)  ## placement bound of the scenario corpus: docs/results/bound.json and docs/corpus.md
+	$(VENV)/bin/uavrelay bound --corpus --out docs/results/bound.json --markdown docs/corpus.md
 
 report: $(STAMP)  ## write docs/results.md from docs/results/*.json
 	$(VENV)/bin/uavrelay report --results docs/results --out docs/results.md
