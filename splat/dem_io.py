@@ -129,7 +129,8 @@ def write_sdf_tiles(
     edge value (indices clamped, never 0-filled). Heights must already be integers (m), since SPLAT! reads
     integers: a non-integer terrain raises TerrainError. Tiles within half a pixel of the box's north/east
     edge are included because SPLAT! reads those points from the neighbour tile. Each file is written to a
-    temporary name and renamed. Longitudes must not cross the antimeridian.
+    temporary name and renamed. A box past 180° E (a terrain running on across the antimeridian)
+    gives the tiles SPLAT! names there (lon West 179…180 and so on).
     """
     h = terrain.heights_m
     if not np.array_equal(h, np.rint(h)):
@@ -175,7 +176,12 @@ def write_sdf_tiles(
 
 
 def mosaic(tiles: Sequence[Terrain], source: str) -> Terrain:
-    """Join tiles of one ppd, aligned to whole lattice steps, into one rectangular Terrain (no gaps)."""
+    """Join tiles of one ppd, aligned to whole lattice steps, into one rectangular Terrain (no gaps).
+
+    Tiles more than 180° apart in longitude are taken to straddle the antimeridian: the lattice then
+    runs east past 180° E (longitudes up to 360), which every lookup of the Terrain and splat_path
+    accepts.
+    """
     if not tiles:
         raise TerrainError(f"{source}: no terrain tiles found")
     ppds = sorted({t.ppd for t in tiles})
@@ -188,6 +194,9 @@ def mosaic(tiles: Sequence[Terrain], source: str) -> Terrain:
         if abs(r0 - round(r0)) > 1e-6 or abs(c0 - round(c0)) > 1e-6:
             raise TerrainError(f"{source}: tile {t.source} is not aligned to the 1/{ppd} degree lattice")
         offsets.append((round(r0), round(c0)))
+    if max(o[1] for o in offsets) - min(o[1] for o in offsets) > 180 * ppd:
+        # tiles on both sides of the antimeridian: the western ones continue east of 180° E
+        offsets = [(r0, c0 + 360 * ppd if c0 < 0 else c0) for r0, c0 in offsets]
     r_min = min(o[0] for o in offsets)
     c_min = min(o[1] for o in offsets)
     r_max = max(o[0] + t.shape[0] for o, t in zip(offsets, tiles, strict=True))

@@ -152,10 +152,16 @@ def _sample_points(
 def lattice_heights_m(terrain: Terrain, lat_deg: FloatArray, lonw_deg: FloatArray) -> FloatArray:
     """Heights SPLAT!'s GetElevation returns at points (lat, lon West), in metres (feet × 0.3048).
 
-    Per 1° tile: x = rint(ppd (lat − south)), y = ppd − 1 − rint(ppd (max_west − lonW)). A point that
-    rounds onto a tile's north row or east column is read from the neighbour tile, which is the same
-    global lattice point, so the global index needs no case. Indices beyond the terrain's data repeat
-    its edge, as the exported tiles do.
+    Per 1° tile: x = rint(ppd (lat − south)), y = ppd − 1 − rint(ppd LonDiff(max_west, lonW)), with
+    south = floor(lat) and max_west = floor(lonW) + 1, in every quadrant (south < 0 south of the
+    equator; lonW in [0, 360), so a tile west of Greenwich has max_west 1…180 and one east of it
+    181…360, where max_west 360 is the tile SPLAT! names ``…:359:0``). A point that rounds onto a
+    tile's north row or east column is read from the neighbour tile, which is the same global lattice
+    point, so the global index needs no case. The tile's west edge, 360 − max_west degrees East, is
+    taken modulo 360° to the turn nearest the terrain's middle column: tiles on both sides of the
+    prime meridian or the equator are one continuous lattice, and so is a terrain whose lattice runs
+    on past 180° E (its longitudes beyond 180 standing for the antimeridian's far side). Indices
+    beyond the terrain's data repeat its edge, as the exported tiles do.
     """
     ppd = terrain.ppd
     r0 = float(np.rint(terrain.lat0_deg * ppd))
@@ -167,8 +173,11 @@ def lattice_heights_m(terrain: Terrain, lat_deg: FloatArray, lonw_deg: FloatArra
     row = np.rint(ppd * (lat_deg - south))
     row += south * ppd - r0
     max_west = np.floor(lonw_deg) + 1.0
-    col = np.rint(ppd * (max_west - lonw_deg))
+    col = np.rint(ppd * (max_west - lonw_deg))  # lattice steps east of the tile's west edge
     col += (360.0 - max_west) * ppd - c0
+    turn, mid = 360.0 * ppd, 0.5 * (n_cols - 1)
+    if col.size and (float(col.min()) < mid - 0.5 * turn or float(col.max()) >= mid + 0.5 * turn):
+        col -= turn * np.floor((col - mid) / turn + 0.5)  # the turn nearest the middle column
     np.clip(row, 0, n_rows - 1, out=row)
     np.clip(col, 0, n_cols - 1, out=col)
     flat_index = row.astype(np.int64) * n_cols + col.astype(np.int64)

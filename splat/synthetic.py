@@ -152,3 +152,45 @@ def synthetic_terrain(
     heights = np.rint(np.maximum(fixed + hi * scaled, 0.0))
     heights[sea] = 0.0
     return Terrain(heights, r_lo / ppd, c_lo / ppd, ppd, f"synthetic:{seed}")
+
+
+def relief_terrain(
+    frame: EnuFrame,
+    seed: int,
+    *,
+    ppd: int = 1200,
+    extent_enu_m: tuple[float, float, float, float] = (-1000.0, 9000.0, -1000.0, 9000.0),
+) -> Terrain:
+    """Seeded mountain relief (integer m MSL, ≥ 0) on the lattice covering the ENU box, for validation.
+
+    Three ridge systems (sinusoids of 1.5–4 km wavelength, 120–260 m amplitude each) run in directions
+    a third of a turn apart, so the relief varies east–west as much as north–south, plus four to six
+    Gaussian peaks and basins of ±150–400 m: ridges and valleys several hundred metres high over a
+    base level of 500 m. Anywhere on Earth (the frame's origin); the same seed gives an identical array.
+    """
+    if isinstance(ppd, bool) or int(ppd) != ppd or ppd <= 0:
+        raise TerrainError(f"relief:{seed}: ppd must be a positive integer, got {ppd!r}")
+    rng = np.random.default_rng(seed)
+    r_lo, r_hi, c_lo, c_hi = _lattice_box(frame, ppd, extent_enu_m)
+    lat = np.arange(r_lo, r_hi + 1, dtype=np.float64) / ppd
+    lon = np.arange(c_lo, c_hi + 1, dtype=np.float64) / ppd
+    x, y = frame.to_enu(lat[:, None], lon[None, :])
+    heights = np.full_like(x, 500.0)
+    first = rng.uniform(0.0, np.pi)
+    for i in range(3):
+        ang = first + i * np.pi / 3.0 + rng.uniform(-0.2, 0.2)
+        k = 2.0 * np.pi / rng.uniform(1500.0, 4000.0)
+        amp, phase = rng.uniform(120.0, 260.0), rng.uniform(0.0, 2.0 * np.pi)
+        heights += amp * np.sin(k * (np.cos(ang) * x + np.sin(ang) * y) + phase)
+    x0, x1, y0, y1 = extent_enu_m
+    n_peaks = int(rng.integers(4, 7))
+    peaks = np.column_stack(
+        [
+            rng.uniform(x0, x1, n_peaks),
+            rng.uniform(y0, y1, n_peaks),
+            rng.uniform(500.0, 1200.0, n_peaks),
+            rng.uniform(150.0, 400.0, n_peaks) * rng.choice([-1.0, 1.0], n_peaks),
+        ]
+    )
+    heights += _gaussians(x, y, peaks)
+    return Terrain(np.rint(np.maximum(heights, 0.0)), r_lo / ppd, c_lo / ppd, ppd, f"relief:{seed}")

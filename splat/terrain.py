@@ -76,10 +76,18 @@ class Terrain:
         return self.lon0_deg + np.arange(self.shape[1], dtype=np.float64) / self.ppd
 
     def _pixels(self, lat_deg: npt.ArrayLike, lon_deg: npt.ArrayLike) -> tuple[FloatArray, FloatArray]:
-        """Fractional (row, col) lattice positions of the points, broadcast together."""
+        """Fractional (row, col) lattice positions of the points, broadcast together.
+
+        A longitude more than 180° from the lattice's middle is taken a turn nearer (so a terrain
+        whose lattice runs past 180° E also answers for the same points given as negative degrees).
+        """
         lat, lon = np.broadcast_arrays(
             np.asarray(lat_deg, dtype=np.float64), np.asarray(lon_deg, dtype=np.float64)
         )
+        mid = self.lon0_deg + 0.5 * (self.shape[1] - 1) / self.ppd
+        far = np.abs(lon - mid) > 180.0
+        if np.any(far):
+            lon = np.where(far, lon - 360.0 * np.floor((lon - mid) / 360.0 + 0.5), lon)
         return (lat - self.lat0_deg) * self.ppd, (lon - self.lon0_deg) * self.ppd
 
     def _raise_off_data(
