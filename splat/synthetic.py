@@ -171,7 +171,7 @@ def relief_terrain(
     if isinstance(ppd, bool) or int(ppd) != ppd or ppd <= 0:
         raise TerrainError(f"relief:{seed}: ppd must be a positive integer, got {ppd!r}")
     rng = np.random.default_rng(seed)
-    r_lo, r_hi, c_lo, c_hi = _lattice_box(frame, ppd, extent_enu_m)
+    r_lo, r_hi, c_lo, c_hi = lattice_box(frame, ppd, extent_enu_m)
     lat = np.arange(r_lo, r_hi + 1, dtype=np.float64) / ppd
     lon = np.arange(c_lo, c_hi + 1, dtype=np.float64) / ppd
     x, y = frame.to_enu(lat[:, None], lon[None, :])
