@@ -12,6 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from splat.errors import TerrainError
+from splat.families import is_family_spec, terrain_from_family_spec
 from splat.geo import EnuFrame
 from splat.synthetic import synthetic_terrain
 from splat.terrain import Terrain
@@ -129,7 +130,8 @@ def write_sdf_tiles(
     edge value (indices clamped, never 0-filled). Heights must already be integers (m), since SPLAT! reads
     integers: a non-integer terrain raises TerrainError. Tiles within half a pixel of the box's north/east
     edge are included because SPLAT! reads those points from the neighbour tile. Each file is written to a
-    temporary name and renamed. Longitudes must not cross the antimeridian.
+    temporary name and renamed. A box past 180° E (a terrain running on across the antimeridian)
+    gives the tiles SPLAT! names there (lon West 179…180 and so on).
     """
     h = terrain.heights_m
     if not np.array_equal(h, np.rint(h)):
@@ -175,7 +177,12 @@ def write_sdf_tiles(
 
 
 def mosaic(tiles: Sequence[Terrain], source: str) -> Terrain:
-    """Join tiles of one ppd, aligned to whole lattice steps, into one rectangular Terrain (no gaps)."""
+    """Join tiles of one ppd, aligned to whole lattice steps, into one rectangular Terrain (no gaps).
+
+    Tiles more than 180° apart in longitude are taken to straddle the antimeridian: the lattice then
+    runs east past 180° E (longitudes up to 360), which every lookup of the Terrain and splat_path
+    accepts.
+    """
     if not tiles:
         raise TerrainError(f"{source}: no terrain tiles found")
     ppds = sorted({t.ppd for t in tiles})
@@ -188,6 +195,9 @@ def mosaic(tiles: Sequence[Terrain], source: str) -> Terrain:
         if abs(r0 - round(r0)) > 1e-6 or abs(c0 - round(c0)) > 1e-6:
             raise TerrainError(f"{source}: tile {t.source} is not aligned to the 1/{ppd} degree lattice")
         offsets.append((round(r0), round(c0)))
+    if max(o[1] for o in offsets) - min(o[1] for o in offsets) > 180 * ppd:
+        # tiles on both sides of the antimeridian: the western ones continue east of 180° E
+        offsets = [(r0, c0 + 360 * ppd if c0 < 0 else c0) for r0, c0 in offsets]
     r_min = min(o[0] for o in offsets)
     c_min = min(o[1] for o in offsets)
     r_max = max(o[0] + t.shape[0] for o, t in zip(offsets, tiles, strict=True))
@@ -215,7 +225,7 @@ def _read_any(path: Path) -> Terrain:
 
 
 def load_terrain(spec: str, frame: EnuFrame | None) -> Terrain:
-    """Terrain from a spec: a .hgt/.sdf file, a directory of tiles (mosaic), or synthetic[:SEED] + frame."""
+    """Terrain from a spec: .hgt/.sdf file, tile directory (mosaic), synthetic[:SEED] or family:NAME:SEED."""
     if spec == "synthetic" or spec.startswith("synthetic:"):
         seed_text = spec.partition(":")[2] or "1"
         try:
@@ -225,6 +235,10 @@ def load_terrain(spec: str, frame: EnuFrame | None) -> Terrain:
         if frame is None:
             raise TerrainError(f"{spec}: synthetic terrain needs an ENU frame (the scenario origin)")
         return synthetic_terrain(frame, seed)
+    if is_family_spec(spec):
+        if frame is None:
+            raise TerrainError(f"{spec}: a family terrain needs an ENU frame (the scenario origin)")
+        return terrain_from_family_spec(spec, frame)
     path = Path(spec)
     if path.is_dir():
         files = sorted(
