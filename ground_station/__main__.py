@@ -3,7 +3,11 @@
 Reconfigures at start, every period (60 s), when a UAV is lost or joins, and when a link in use fades
 beyond its limit; publishes a versioned topology that agents adopt at their next step, then
 acknowledges the tick (the lockstep world waits for that). On start it asks the agents for the
-topology they hold, so a restarted ground station carries on from the bus.
+topology they hold, so a restarted ground station carries on from the bus: it republishes those chains
+at its first tick, while the planner's warm-up (the cold layout search) runs in a thread of its own; the
+planner plans from the first tick after it is warm. With nothing held (a first start) it warms up
+before it declares its token (the world waits for that token before tick 0). A signal stops the warm-up
+between two layouts.
 """
 
 from __future__ import annotations
@@ -64,10 +68,21 @@ def main(argv: list[str] | None = None) -> int:
             continue
         assert isinstance(msg, TopologyMsg)
         gs.resume(msg)
-    bus.token(keys.gs_alive(cfg.run))
-    log.info("up (topology version %d)", gs.version)
+    warm = threading.Thread(target=gs.warm_up, args=(stop.is_set,), name="planner warm-up", daemon=True)
+    warm.start()
+    if gs.version == 0:  # a first start: the first plan needs the planner
+        log.info("planner warming up")
+        while warm.is_alive() and not stop.is_set():
+            warm.join(0.1)
+    if not stop.is_set():
+        bus.token(keys.gs_alive(cfg.run))
+        log.info("up (topology version %d, planner %s)", gs.version, "warm" if gs.planner_ready else "cold")
+    ready = gs.planner_ready
     try:
         for tick in iter_ticks(ticks, IDLE_TIMEOUT_S, stop):
+            if not ready and gs.planner_ready:
+                ready = True
+                log.info("t=%.0f s planner warm: it plans from this tick", tick.t_s)
             with lock:
                 seen_gone = set(gone)
                 gone.clear()

@@ -5,12 +5,14 @@ from its last two reports, and turns a plan into a topology. A target whose plan
 hold yet (no capacity at the current positions) keeps its previous chains that still do, next to the
 new one (make before break), until the new chain holds: ``settle`` then drops them. A chain not
 routed before waits for admission (ground_station.admission) before it carries traffic; a target's old
-chains are kept until its planned chain is admitted.
+chains are kept until its planned chain is admitted. After a restart, the chains and slots of the topology
+found on the bus are kept (``resume``, ``resumed``) until the planner is warm (``ready``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 
 import numpy as np
 
@@ -18,11 +20,11 @@ from ground_station.admission import Admission, Key
 from ground_station.chains import Box, ChainLimits
 from ground_station.flows import tolerance
 from ground_station.model import LossTable, Topology
-from ground_station.planner import ChainPlanner, FleetPlan, service_probability
+from ground_station.planner import ChainPlanner, FleetPlan, Slot, service_probability
 from ground_station.reconfigure import from_chains
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
-from uavrelay.messages import Tick
+from uavrelay.messages import Tick, TopologyMsg
 from uavrelay.scenario import Scenario
 from world.metrics import chain_margins_db
 
@@ -74,16 +76,57 @@ class ChainMode:
         self.note = ""
         rc = scn.reconfiguration
         self.admission = Admission(rc.admit_ticks, rc.admit_p, scn.to_hop_limits())
+        self.ready = False  # set by warm_up once every layout is searched: the planner may plan
+        self.held: Chains = [[] for _ in scn.targets]  # the chains resumed from the bus (no plan yet)
+        self.held_slots: dict[int, Slot] = {}
 
-    def warm_up(self) -> None:
+    def warm_up(self, stop: Callable[[], bool] = lambda: False) -> bool:
         """Search every layout for the targets' start positions and the fleet sizes of the scenario.
 
         The first search of a layout is cold (several starts, large steps); later ones start from its
-        last plan. Done before the first tick, the lockstep deadline never waits for a cold search.
+        last plan. Done before the first plan, the lockstep deadline never waits for a cold search.
+        `stop` is asked before each layout (True ends it early). Sets and returns ``ready``.
         """
         tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in self.scn.targets]
         for m in sorted({sum(u.start_t_s <= 0 for u in self.scn.uavs), len(self.scn.uavs)}):
-            self.planner.search_all(m, tg)
+            if not self.planner.search_all(m, tg, stop):
+                return False
+        self.ready = True
+        return True
+
+    def resume(self, msg: TopologyMsg) -> None:
+        """Hold the chains (routed and pending) and slots of a topology found on the bus (after a restart)."""
+        self.admission.resume(msg.paths)
+        held: Chains = [[] for _ in self.scn.targets]
+        for entry in [*msg.paths, *msg.pending]:
+            l, chain = int(entry[0]), tuple(int(u) for u in entry[1])
+            if 0 <= l < len(held) and chain and chain not in held[l]:
+                held[l].append(chain)
+        self.held = held
+        self.held_slots = {int(u): (float(p[0]), float(p[1]), float(p[2])) for u, p in msg.slots.items()}
+        self.fleet = set(msg.uavs)
+        self.note = "resumed from the bus"
+
+    def resumed(self, table: LossTable, current: Topology | None) -> Topology:
+        """The held chains whose UAVs are all in the table, with their slots: no planner needed.
+
+        A chain with a UAV that is gone is dropped for good. Held chains that no longer fit together
+        (they end at the same UAV) are all dropped rather than guessed at.
+        """
+        live = set(table.uav_ids)
+        self.held = [[c for c in cs if set(c) <= live] for cs in self.held]
+        self.held_slots = {u: s for u, s in self.held_slots.items() if u in live}
+        try:
+            topo = self._topology(table, self.held, current)
+        except ValueError:
+            self.held, self.held_slots = [[] for _ in self.held], {}
+            topo = self._topology(table, self.held, current)
+        self.admission.publish(self.held)
+        return topo
+
+    def slots(self) -> dict[int, Slot] | None:
+        """Each UAV's slot (ENU m): the plan's, or the held ones before the first plan."""
+        return self.plan.slots if self.plan is not None else (self.held_slots or None)
 
     def observe(self, tick: Tick) -> None:
         """Keep each target's last two distinct reported positions (for its velocity)."""

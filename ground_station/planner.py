@@ -12,12 +12,12 @@ times at full speed. Pure: loss and height are callables.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.stats import norm
+from scipy.special import ndtr  # the standard normal CDF (what scipy.stats.norm.cdf evaluates)
 
 from agents.problem import UavLimits
 from ground_station.chains import (
@@ -58,7 +58,7 @@ def service_probability(hop_margin_db: FloatArray, sigma_db: float) -> float:
         return 0.0
     if sigma_db <= 0:
         return float(np.all(m >= 0))
-    return float(np.prod(norm.cdf(m / sigma_db)))
+    return float(np.prod(ndtr(m / sigma_db)))
 
 
 def score(p: Sequence[float], goal: float) -> tuple[int, float, float]:
@@ -147,16 +147,22 @@ class ChainPlanner:
         self._cache[layout] = (np.array(targets, copy=True), plan)
         return plan
 
-    def search_all(self, m: int, targets_enu_m: Sequence[FloatArray]) -> None:
+    def search_all(
+        self, m: int, targets_enu_m: Sequence[FloatArray], stop: Callable[[], bool] = lambda: False
+    ) -> bool:
         """Search every layout of at most m relays (and each target's own chains) now.
 
         Later searches of these layouts start from these plans (warm), so none is cold mid-run.
+        `stop` is asked before each layout; True ends the search there. Returns True if it searched all.
         """
         tg = np.asarray(targets_enu_m, dtype=np.float64).reshape(-1, 3)
         n_t, k_top = tg.shape[0], min(self.k_max, m)
         own = [Layout.own(l, k, n_t) for l in range(n_t) for k in range(1, k_top + 1)]
         for lay in own + [lay for lay in layouts(m, n_t, k_top, self.trunk_max) if lay.trunk]:
+            if stop():
+                return False
             self.layout_plan(lay, tg)
+        return True
 
     def _probabilities(self, plan: TreePlan) -> list[float]:
         """Per target, its chain's P under this plan."""

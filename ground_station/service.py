@@ -4,15 +4,21 @@ Triggers (DESIGN.md §7): the first tick, every ``period_s``, a UAV lost or join
 whose measured (faded) loss goes beyond its limit (once per fade, not every tick it lasts).
 Capacities use the approximate losses at the current positions (the planes' value at t|t is the
 model's loss there) and the world's measured losses, so a faded link loses capacity.
+
+The "chains" planner plans only once warm (``warm_up``, which the shell may run beside the ticks).
+Until then a restarted station keeps the chains of the topology found on the bus: it republishes them
+at its first tick ("resumed"), drops the chains of a lost UAV, routes admitted chains, and keeps every
+other reason for its first plan.
 """
 
 from __future__ import annotations
 
-from collections.abc import Collection
+from collections.abc import Callable, Collection
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from ground_station.admission import Key
 from ground_station.chain_mode import ChainMode
 from ground_station.model import LossTable, Topology, loss_table
 from ground_station.reconfigure import reconfigure
@@ -81,9 +87,17 @@ class GroundStation:
         self.resumed = False  # restarted from a topology found on the bus: re-plan at the first tick
         self.idle_t = -np.inf  # last check whether a UAV outside every path could now add flow
         self.limits = scn.to_hop_limits()
+        self.deferred: list[str] = []  # reasons met while the planner was warming up: for its first plan
         self.chains = ChainMode(scn, model) if scn.reconfiguration.planner == "chains" else None
-        if self.chains is not None:
-            self.chains.warm_up()
+
+    @property
+    def planner_ready(self) -> bool:
+        """True once the planner may plan (the "chains" planner after its warm-up; the others at once)."""
+        return self.chains is None or self.chains.ready
+
+    def warm_up(self, stop: Callable[[], bool] = lambda: False) -> bool:
+        """Warm the planner up (seconds to minutes; `stop` asked between layouts); True when ready."""
+        return self.chains is None or self.chains.warm_up(stop)
 
     def resume(self, msg: TopologyMsg) -> None:
         """Carry on from a topology found on the bus (after a restart)."""
@@ -91,7 +105,7 @@ class GroundStation:
             self.version, self.msg, self.members, self.last_t = msg.version, msg, set(msg.uavs), msg.t_s
             self.resumed = True
             if self.chains is not None:
-                self.chains.admission.resume(msg.paths)
+                self.chains.resume(msg)
 
     def _node_pos(self, tick: Tick, node: str) -> np.ndarray | None:
         """Position of a node ('base', 'uav<i>', 'target<l>') as the system knows it at the tick."""
@@ -171,6 +185,11 @@ class GroundStation:
         if cm is not None:
             cm.observe(tick)
             admitted = cm.sense(tick)
+            if not cm.ready:
+                return self._warming(dec, tick, sorted(live), reasons, admitted)
+        if self.deferred:
+            reasons = [*self.deferred, *(r for r in reasons if r not in self.deferred)]
+            self.deferred = []
         idle = sorted(live - self.busy()) if self.current is not None and cm is None else []
         due = tick.t_s - self.idle_t >= rc.idle_check_s - 1e-9
         check_idle = bool(idle) and due
@@ -184,8 +203,8 @@ class GroundStation:
             if reasons:
                 return self._publish(dec, cm.topology(tick, table, self.current), tick, reasons, table)
             if admitted:
-                why = "admitted " + ", ".join(f"{self.scn.targets[l].name} {list(c)}" for l, c in admitted)
-                return self._publish(dec, cm.admitted(table, self.current), tick, [why], table)
+                topo = cm.admitted(table, self.current)
+                return self._publish(dec, topo, tick, [self._why(admitted)], table)
             self.idle_t = tick.t_s
             settled = cm.settle(table, self.current)
             if settled is None:
@@ -208,6 +227,31 @@ class GroundStation:
             reasons.append("idle uav " + ",".join(map(str, idle)) + " adds flow")
         return self._publish(dec, topo, tick, reasons, table)
 
+    def _why(self, admitted: list[Key]) -> str:
+        """The reason of a topology after admissions: "admitted <target> [uav ids], …"."""
+        return "admitted " + ", ".join(f"{self.scn.targets[l].name} {list(c)}" for l, c in admitted)
+
+    def _warming(
+        self, dec: Decision, tick: Tick, live: list[int], reasons: list[str], admitted: list[Key]
+    ) -> Decision:
+        """A tick before the planner is warm: the held chains, republished on a restart, loss or admission.
+
+        Every reason is kept for the first plan; a loss or a join is detected once.
+        """
+        assert self.chains is not None
+        self.deferred += [r for r in reasons if r not in self.deferred]
+        if self.msg is None or not live:  # nothing held: the first plan needs the planner
+            return dec
+        self.members = set(live)
+        now = ["resumed" if r == "restart" else r for r in reasons if r == "restart" or "lost" in r]
+        if admitted:
+            now.append(self._why(admitted))
+        if not now:
+            return dec
+        table = self.loss_table(tick, live)
+        topo = self.chains.resumed(table, self.current)
+        return self._publish(dec, topo, tick, [*now, "planner warming up"], table)
+
     def _publish(
         self, dec: Decision, topo: Topology, tick: Tick, reasons: list[str], table: LossTable
     ) -> Decision:
@@ -215,7 +259,7 @@ class GroundStation:
         self.current = topo
         self.version += 1
         cm = self.chains
-        slots = cm.plan.slots if cm is not None and cm.plan is not None else None
+        slots = cm.slots() if cm is not None else None
         pending = cm.admission.pending() if cm is not None else ()
         self.msg = to_message(topo, self.version, tick, "; ".join(reasons), slots, pending)
         self.members = set(table.uav_ids)

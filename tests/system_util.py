@@ -17,6 +17,9 @@ from uavrelay.messages import Event, Message, Tick, TopologyMsg
 from uavrelay.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
+# the world's tick 0 waits for the ground station's planner warm-up (its cold layout search) and every
+# agent's start: a deadline for an event of the run's first ticks allows for a slow CPU
+START_S = 300.0
 
 
 @dataclass

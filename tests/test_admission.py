@@ -11,9 +11,8 @@ from hypothesis import strategies as st
 
 from agents.__main__ import kept_links
 from ground_station.admission import Admission, Key
-from ground_station.chain_mode import ChainMode
 from ground_station.chains import Layout
-from ground_station.planner import FleetPlan, service_probability
+from ground_station.planner import ChainPlanner, FleetPlan, service_probability
 from ground_station.service import GroundStation
 from splat.pathloss import PathLossModel
 from uavrelay.messages import Tick, TopologyMsg, decode
@@ -123,8 +122,10 @@ def station(world: tuple[Scenario, PathLossModel], ticks: int, p_min: float) -> 
     scn, model = world
     rc = dataclasses.replace(scn.reconfiguration, admit_ticks=ticks, admit_p=p_min)
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(ChainMode, "warm_up", lambda self: None)
-        return GroundStation(dataclasses.replace(scn, reconfiguration=rc), model)
+        mp.setattr(ChainPlanner, "search_all", lambda self, m, tg, stop=None: True)
+        gs = GroundStation(dataclasses.replace(scn, reconfiguration=rc), model)
+        assert gs.warm_up()
+    return gs
 
 
 def state_tick(k: int, pos: dict[int, list[float]], loss: dict[str, float]) -> Tick:

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 import pytest
-from system_util import SystemRun
+from system_util import START_S, SystemRun
 
 from uavrelay import keys
 from uavrelay.diagnose import diagnose
@@ -84,7 +84,7 @@ def test_the_paper_scenarios_meet_the_service_goals(tmp_path: Path, name: str) -
 def test_kill_9_of_an_agent_in_realtime(tmp_path: Path) -> None:
     with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=60.0) as sr:
         sr.obs.wait_for(
-            lambda m: isinstance(m, Tick) and m.t_s >= 20.0 and 2 in m.live, 60.0, "tick 20 with UAV 2"
+            lambda m: isinstance(m, Tick) and m.t_s >= 20.0 and 2 in m.live, START_S, "tick 20 with UAV 2"
         )
         t_kill = time.monotonic()
         os.killpg(sr.launch.procs["uav2"].popen.pid, signal.SIGKILL)
@@ -110,7 +110,7 @@ def test_kill_9_of_an_agent_in_realtime(tmp_path: Path) -> None:
 def test_sigstop_of_an_agent_is_declared_lost_by_the_lease(tmp_path: Path) -> None:
     with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=40.0) as sr:
         sr.obs.wait_for(
-            lambda m: isinstance(m, Tick) and m.t_s >= 12.0 and 3 in m.live, 60.0, "tick 12 with UAV 3"
+            lambda m: isinstance(m, Tick) and m.t_s >= 12.0 and 3 in m.live, START_S, "tick 12 with UAV 3"
         )
         pid = sr.launch.procs["uav3"].popen.pid
         t_stop = time.monotonic()
@@ -130,7 +130,7 @@ def test_sigstop_of_an_agent_is_declared_lost_by_the_lease(tmp_path: Path) -> No
 
 def test_garbage_on_every_key_crashes_nothing(tmp_path: Path) -> None:
     with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=30.0) as sr:
-        sr.obs.wait_for(lambda m: isinstance(m, Tick) and m.t_s >= 4.0, 60.0, "tick 4")
+        sr.obs.wait_for(lambda m: isinstance(m, Tick) and m.t_s >= 4.0, START_S, "tick 4")
         run = sr.launch.run_id
         targets = [
             keys.tick(run),
@@ -149,19 +149,47 @@ def test_garbage_on_every_key_crashes_nothing(tmp_path: Path) -> None:
     assert _summary(tmp_path)["dropped_messages"] > 0
 
 
+def _chains(m: TopologyMsg) -> tuple[set[tuple[int, tuple[int, ...]]], set[tuple[int, tuple[int, ...]]]]:
+    """The routed and the pending chains of a topology, as (target, UAV ids) keys."""
+    routed = {(int(e[0]), tuple(int(u) for u in e[1])) for e in m.paths}
+    return routed, {(int(e[0]), tuple(int(u) for u in e[1])) for e in m.pending}
+
+
 def test_a_restarted_ground_station_carries_on_from_the_bus(tmp_path: Path) -> None:
-    with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=60.0) as sr:
-        _, first = sr.obs.wait_for(lambda m: isinstance(m, TopologyMsg), 60.0, "the first topology")
-        sr.obs.wait_for(lambda m: isinstance(m, Tick) and m.t_s >= 10.0, 60.0, "tick 10")
+    """kill -9 of the ground station, then a new one: within 5 s of its start it publishes the chains and
+    slots the agents hold (next version, "resumed"), then plans again once its planner is warm. The run
+    lasts until the test has seen both (it ends it with a SIGTERM to the world), whatever the CPU."""
+    with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=7200.0) as sr:
+        sr.obs.wait_for(lambda m: isinstance(m, TopologyMsg), START_S, "the first topology")
+        _, at_kill = sr.obs.wait_for(lambda m: isinstance(m, Tick) and m.t_s >= 10.0, START_S, "tick 10")
+        assert isinstance(at_kill, Tick)
         os.killpg(sr.launch.procs["ground_station"].popen.pid, signal.SIGKILL)
         sr.launch.procs["ground_station"].popen.wait(timeout=10)
+        t_start = time.monotonic()
         sr.launch.spawn("ground_station", "ground_station", *sr.launch.common())
-        # the new one asks the agents for the topology they hold and goes on from its version
-        _, nxt = sr.obs.wait_for(
-            lambda m: isinstance(m, TopologyMsg) and m.t_s > 10.0,
-            60.0,
+        t_first, first = sr.obs.wait_for(
+            lambda m: isinstance(m, TopologyMsg) and m.t_s > at_kill.t_s,
+            START_S,
             "a topology from the restarted ground station",
         )
-        assert isinstance(first, TopologyMsg) and isinstance(nxt, TopologyMsg)
-        assert nxt.version > first.version
+        assert isinstance(first, TopologyMsg)
+        print(f"restarted ground station: first topology {t_first - t_start:.2f} s after its start")
+        assert t_first - t_start <= 5.0, f"first topology {t_first - t_start:.1f} s after the start"
+        assert first.reason.startswith("resumed"), first.reason
+        # it goes on from the newest topology the agents hold: next version, same chains and slots
+        _, held = sr.obs.wait_for(
+            lambda m: isinstance(m, TopologyMsg) and m.version == first.version - 1, 1.0, "the held topology"
+        )
+        assert isinstance(held, TopologyMsg) and held.t_s <= at_kill.t_s
+        assert _chains(first) == _chains(held) and any(_chains(held)) and first.slots == held.slots
+        _, plan = sr.obs.wait_for(
+            lambda m: isinstance(m, TopologyMsg) and "restart" in m.reason,
+            START_S,
+            "the restarted ground station's first plan (its planner warm)",
+        )
+        assert isinstance(plan, TopologyMsg) and plan.version > first.version
+        sr.launch.kill("world", signal.SIGTERM)  # the world ends the run: a final tick at the current time
         assert sr.wait_exit("world", 60.0) == 0
+        for name in ("ground_station", "uav1", "uav2", "uav3", "uav4"):
+            assert sr.wait_exit(name, 20.0) == 0, name
+    assert _summary(tmp_path)["duration_s"] < 7200.0
