@@ -12,8 +12,8 @@ import pytest
 from splat.itm import ItmError, point_to_point
 from splat.itm_profile import ProfileBatch
 
-# shared/ lies beside the checkout (for a developer and for CI alike).
-NTIA = Path(__file__).resolve().parents[2] / "shared" / "testdata" / "ntia_itm"
+# NTIA's published vectors, copied unchanged into the repository (their source: the README there)
+NTIA = Path(__file__).resolve().parent / "data" / "ntia_itm"
 
 
 def _read_cases() -> list[tuple[dict[str, str], list[float]]]:
