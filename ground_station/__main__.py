@@ -80,7 +80,10 @@ def main(argv: list[str] | None = None) -> int:
     ready = gs.planner_ready
     try:
         for tick in iter_ticks(ticks, IDLE_TIMEOUT_S, stop):
-            if not ready and gs.planner_ready:
+            if not ready and not warm.is_alive():
+                if not gs.planner_ready:  # the thread raised (its traceback is in the log)
+                    log.error("the planner's warm-up failed: giving up")
+                    return 1
                 ready = True
                 log.info("t=%.0f s planner warm: it plans from this tick", tick.t_s)
             with lock:
