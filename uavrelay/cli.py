@@ -3,14 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import os
-import shutil
-import subprocess
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from uavrelay import compose, diagnose, launcher, pathloss_cli
+from uavrelay import compose, diagnose, launcher, pathloss_cli, webview
 from uavrelay.bench import cli as bench_cli
 from uavrelay.bench import report as report_cli
 
@@ -41,8 +38,15 @@ def build_parser() -> argparse.ArgumentParser:
     d = sub.add_parser("diagnose", help="why each target went unserved in a finished run (JSON)")
     diagnose.add_arguments(d)
     d.set_defaults(func=diagnose.main)
-    v = sub.add_parser("view", help="open a run's recording.rrd in the Rerun viewer")
-    v.add_argument("run_dir", type=Path, help="run directory (holds recording.rrd)")
+    v = sub.add_parser("view", help="open a run's recording.rrd in the Rerun viewer (native or --web)")
+    v.add_argument("run_dir", type=Path, help="run directory (holds recording.rrd), or an .rrd file")
+    v.add_argument(
+        "--web",
+        action="store_true",
+        help="serve Rerun's web viewer on 127.0.0.1, print the URL to open (default without a display)",
+    )
+    v.add_argument("--port", type=int, default=0, help="web viewer's HTTP port (default: a free one)")
+    v.add_argument("--grpc-port", type=int, default=0, help="recording's gRPC port (default: a free one)")
     v.set_defaults(func=view)
     return parser
 
@@ -57,17 +61,23 @@ def figures(args: argparse.Namespace) -> int:
 
 
 def view(args: argparse.Namespace) -> int:
-    """Open DIR/recording.rrd in the viewer shipped with rerun-sdk; returns its exit status."""
+    """Open DIR/recording.rrd in the viewer shipped with rerun-sdk (a window, or the web viewer with
+    --web or without a display); returns its exit status."""
     rrd = args.run_dir / "recording.rrd" if args.run_dir.is_dir() else args.run_dir
     if not rrd.is_file():
         print(f"uavrelay view: error: {rrd} does not exist", file=sys.stderr)
         return 2
-    exe = Path(sys.executable).parent / "rerun"
-    cmd = [str(exe)] if exe.is_file() and os.access(exe, os.X_OK) else None
-    if cmd is None:
-        found = shutil.which("rerun")
-        cmd = [found] if found else [sys.executable, "-m", "rerun"]
-    return subprocess.call([*cmd, str(rrd)])
+    if args.web:
+        return webview.view_web(rrd, args.port, args.grpc_port)
+    if not webview.has_display():
+        print(
+            "uavrelay view: no display (neither DISPLAY nor WAYLAND_DISPLAY is set): "
+            "serving Rerun's web viewer instead",
+            file=sys.stderr,
+            flush=True,
+        )
+        return webview.view_web(rrd, args.port, args.grpc_port)
+    return webview.view_native(rrd)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
