@@ -16,6 +16,7 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
 from types import FrameType
 from urllib.parse import quote
@@ -35,7 +36,7 @@ def rerun_command() -> list[str]:
     return [found] if found else [sys.executable, "-m", "rerun"]
 
 
-def has_display(env: dict[str, str] | os._Environ[str] = os.environ) -> bool:
+def has_display(env: Mapping[str, str] = os.environ) -> bool:
     """Whether a native window can open: always off Linux; on Linux DISPLAY or WAYLAND_DISPLAY is set."""
     if not sys.platform.startswith("linux"):
         return True
