@@ -257,3 +257,52 @@ def test_load_terrain_errors(tmp_path: Path) -> None:
     _write_hgt(gap / "N64E011.hgt", _hgt_array(7))
     with pytest.raises(TerrainError, match=r"gap.*full rectangle"):
         load_terrain(str(gap), None)
+
+
+# ---------------------------------------------------------------- srtm2sdf (Debian's splat package)
+
+# the four quadrants, the tile east of Greenwich (SPLAT!'s …:359:0) and the one south-west of (0, 0)
+QUADRANT_TILES = ["N45E006", "N39W106", "S34E019", "S34W071", "N51E000", "S01W001"]
+
+
+@pytest.mark.splat_binary
+@pytest.mark.parametrize("name", QUADRANT_TILES)
+def test_hgt_through_srtm2sdf_reads_back_and_our_writer_matches(tmp_path: Path, name: str) -> None:
+    import shutil
+    import subprocess
+
+    from conftest import require_splat
+
+    require_splat()
+    assert shutil.which("srtm2sdf"), "srtm2sdf ships with the splat package"
+    # relief varying along both axes, heights > 0 (srtm2sdf replaces values <= 0)
+    r, c = np.mgrid[0:1201, 0:1201].astype(np.float64)
+    seed = sum(map(ord, name))
+    data = 600 + 300 * np.sin(r / 37.0 + seed) + 250 * np.cos(c / 23.0) + (r * 7 + c * 3) % 97
+    data[0, 0], data[0, -1], data[-1, 0], data[-1, -1] = 1111, 2222, 3333, 4444
+    hgt = _write_hgt(tmp_path / f"{name}.hgt", data.astype(np.int16))
+    proc = subprocess.run(
+        ["srtm2sdf", "-d", "/dev/null", hgt.name], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    t = read_hgt(hgt)
+    lat0, lon0 = int(t.lat0_deg), int(t.lon0_deg)
+    theirs = tmp_path / sdf_tile_name(lat0, lon0)
+    assert theirs.is_file(), (proc.stdout, sorted(p.name for p in tmp_path.iterdir()))
+    back = read_sdf(theirs)
+    assert (back.lat0_deg, back.lon0_deg, back.shape) == (lat0, lon0, (IPPD, IPPD))
+    # srtm2sdf drops the .hgt's north row and east column (the neighbours' first ones)
+    np.testing.assert_array_equal(back.heights_m, t.heights_m[:IPPD, :IPPD])
+    rng = np.random.default_rng(seed)
+    lat = lat0 + rng.uniform(0.0, 1.0 - 1.0 / IPPD, 3000)
+    lon = lon0 + rng.uniform(0.0, 1.0 - 1.0 / IPPD, 3000)
+    np.testing.assert_array_equal(back.height_nearest(lat, lon), t.height_nearest(lat, lon))
+    for la, lo in zip(lat[:3], lon[:3], strict=True):
+        assert _raw_sdf_value(theirs, la, lo) == float(t.height_nearest(la, lo))
+    # our writer, given the .hgt, writes the same file srtm2sdf does
+    ours_dir = tmp_path / "ours"
+    (ours,) = write_sdf_tiles(
+        t, ours_dir, lat_range_deg=(lat0 + 0.5, lat0 + 0.5), lon_range_deg=(lon0 + 0.5, lon0 + 0.5)
+    )
+    assert ours.name == theirs.name
+    assert ours.read_bytes() == theirs.read_bytes()
