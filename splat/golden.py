@@ -1,7 +1,9 @@
-"""`make golden`: regenerate the golden CSVs of the real SPLAT! on the synthetic terrain (needs splat).
+"""`make golden`: regenerate the golden CSVs of the real SPLAT! (needs splat).
 
-Run as ``python -m splat.golden --out tests/golden``. Each CSV holds the links (ENU and as SPLAT!
-sites), and what the SPLAT! report said: loss, mode, error number and the two ground elevations.
+Run as ``python -m splat.golden --out tests/golden``. The synthetic terrain of the scenarios (both
+-olditm and ITWOM), and the relief validation cases west of Greenwich (NW) and south of the equator
+(SE) of splat.validation (-olditm). Each CSV holds the links (ENU and as SPLAT! sites), and what the
+SPLAT! report said: loss, mode, error number and the two ground elevations.
 """
 
 from __future__ import annotations
@@ -16,14 +18,17 @@ import numpy as np
 
 from splat.geo import EnuFrame
 from splat.linkgen import uav_links
-from splat.pathloss import links_from_enu
+from splat.pathloss import LinkLoss, Links, links_from_enu
 from splat.splat_runner import SplatModel
 from splat.synthetic import DEFAULT_ORIGIN, synthetic_terrain
-from splat.terrain import SiteTerrain
+from splat.terrain import SiteTerrain, Terrain
+from splat.validation import CASES
 
 GOLDEN_SEED = 20240
 GOLDEN_LINKS = 240
 TERRAIN_SEED = 1
+RELIEF_LINKS = 200
+RELIEF_GOLDEN_CASES = ("NW", "SE")  # a tile west of Greenwich and one south of the equator
 COLUMNS = [
     "tx_x_m",
     "tx_y_m",
@@ -59,25 +64,12 @@ def golden_path(out_dir: Path, model: str) -> Path:
     return out_dir / f"splat_{model}_synthetic{TERRAIN_SEED}.csv"
 
 
-def write_golden(out_dir: Path, model: str) -> Path:
-    """Run the real SPLAT! on the golden links and write the CSV (temporary name, then rename)."""
-    frame = EnuFrame(*DEFAULT_ORIGIN)
-    terrain = synthetic_terrain(frame, TERRAIN_SEED)
-    tx, rx = uav_links(SiteTerrain(terrain, frame), GOLDEN_LINKS, GOLDEN_SEED)
-    links = links_from_enu(terrain, frame, tx, rx)
-    sm = SplatModel(terrain, frame, model=model)
-    try:
-        res = sm.evaluate_links(links)
-    finally:
-        sm.close()
-    out_dir.mkdir(parents=True, exist_ok=True)
-    path = golden_path(out_dir, model)
+def _write_csv(path: Path, comment: str, tx: np.ndarray, rx: np.ndarray, links: Links, res: LinkLoss) -> Path:
+    """Write a golden CSV: a comment line, the header, one row per link (temporary name, then rename)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".csv.tmp")
     with tmp.open("w", newline="") as fh:
-        fh.write(
-            f"# SPLAT! {splat_version()} -{'olditm' if model == 'itm' else 'itwom'}; synthetic terrain seed "
-            f"{TERRAIN_SEED} at {DEFAULT_ORIGIN}; links seed {GOLDEN_SEED}; made by `make golden`\n"
-        )
+        fh.write(f"# {comment}; made by `make golden`\n")
         w = csv.writer(fh)
         w.writerow(COLUMNS)
         for i in range(links.size):
@@ -102,6 +94,49 @@ def write_golden(out_dir: Path, model: str) -> Path:
     return path
 
 
+def _run_splat(terrain: Terrain, frame: EnuFrame, links: Links, model: str) -> LinkLoss:
+    """The real SPLAT!'s results for the links (model 'itm' = -olditm, 'itwom')."""
+    sm = SplatModel(terrain, frame, model=model)
+    try:
+        return sm.evaluate_links(links)
+    finally:
+        sm.close()
+
+
+def write_golden(out_dir: Path, model: str) -> Path:
+    """Run the real SPLAT! on the golden links of the synthetic terrain and write the CSV."""
+    frame = EnuFrame(*DEFAULT_ORIGIN)
+    terrain = synthetic_terrain(frame, TERRAIN_SEED)
+    tx, rx = uav_links(SiteTerrain(terrain, frame), GOLDEN_LINKS, GOLDEN_SEED)
+    links = links_from_enu(terrain, frame, tx, rx)
+    res = _run_splat(terrain, frame, links, model)
+    comment = (
+        f"SPLAT! {splat_version()} -{'olditm' if model == 'itm' else 'itwom'}; synthetic terrain seed "
+        f"{TERRAIN_SEED} at {DEFAULT_ORIGIN}; links seed {GOLDEN_SEED}"
+    )
+    return _write_csv(golden_path(out_dir, model), comment, tx, rx, links, res)
+
+
+def relief_golden_path(out_dir: Path, case: str) -> Path:
+    """File name of the golden CSV of a relief validation case (splat.validation.CASES)."""
+    return out_dir / f"splat_itm_relief_{case}.csv"
+
+
+def write_relief_golden(out_dir: Path, case_name: str) -> Path:
+    """Run the real SPLAT! -olditm on RELIEF_LINKS links of a relief validation case; write the CSV."""
+    case = CASES[case_name]
+    terrain = case.terrain()
+    tx, rx = case.links(terrain, RELIEF_LINKS)
+    links = links_from_enu(terrain, case.frame, tx, rx)
+    res = _run_splat(terrain, case.frame, links, "itm")
+    comment = (
+        f"SPLAT! {splat_version()} -olditm; relief terrain seed {case.terrain_seed} at "
+        f"({case.lat0_deg}, {case.lon0_deg}); links seed {case.links_seed} "
+        f"(splat.validation case {case.name})"
+    )
+    return _write_csv(relief_golden_path(out_dir, case.name), comment, tx, rx, links, res)
+
+
 def read_golden(path: Path) -> dict[str, np.ndarray]:
     """Columns of a golden CSV as float arrays."""
     with path.open() as fh:
@@ -116,6 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     for model in ("itm", "itwom"):
         print(write_golden(args.out, model))
+    for case in RELIEF_GOLDEN_CASES:
+        print(write_relief_golden(args.out, case))
     return 0
 
 

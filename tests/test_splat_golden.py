@@ -5,11 +5,20 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from splat.geo import EnuFrame
-from splat.golden import GOLDEN_LINKS, golden_path, read_golden
+from splat.golden import (
+    GOLDEN_LINKS,
+    RELIEF_GOLDEN_CASES,
+    RELIEF_LINKS,
+    golden_path,
+    read_golden,
+    relief_golden_path,
+)
 from splat.pathloss import ItmModel, Links, links_from_enu
 from splat.terrain import Terrain
+from splat.validation import CASES
 
 GOLDEN = Path(__file__).parent / "golden"
 TOL_DB = 0.03
@@ -64,3 +73,26 @@ def test_itwom_differs_from_longley_rice(terrain: Terrain, frame: EnuFrame) -> N
     assert np.array_equal(itm["tx_lat_deg"], itwom["tx_lat_deg"])
     delta = itwom["loss_db"] - itm["loss_db"]
     assert np.abs(delta).max() > 1.0
+
+
+@pytest.mark.parametrize("case_name", RELIEF_GOLDEN_CASES)
+def test_relief_golden_west_and_south_agree_in_and_beyond_line_of_sight(case_name: str) -> None:
+    """Relief tiles west of Greenwich (NW) and south of the equator (SE): SPLAT!'s recorded losses."""
+    case = CASES[case_name]
+    g = read_golden(relief_golden_path(GOLDEN, case_name))
+    assert g["loss_db"].shape[0] == RELIEF_LINKS
+    terrain = case.terrain()
+    tx = np.column_stack([g["tx_x_m"], g["tx_y_m"], g["tx_z_m"]])
+    rx = np.column_stack([g["rx_x_m"], g["rx_y_m"], g["rx_z_m"]])
+    links = links_from_enu(terrain, case.frame, tx, rx)
+    assert np.allclose(links.tx_lat_deg, g["tx_lat_deg"], atol=1e-10, rtol=0)
+    assert np.allclose(links.rx_lonw_deg, g["rx_lonw_deg"], atol=1e-10, rtol=0)
+    assert np.array_equal(np.round(links.ground_tx_m, 2), g["ground_tx_m"])
+    assert np.array_equal(np.round(links.ground_rx_m, 2), g["ground_rx_m"])
+    ours = ItmModel(terrain, case.frame).evaluate_links(links)
+    diff = np.abs(ours.loss_db - g["loss_db"])
+    los, blos = g["mode"] == 1, g["mode"] > 1  # SPLAT!'s reported mode
+    assert blos.sum() >= 50
+    assert diff[los].max() <= TOL_DB, f"LOS max |Δ| {diff[los].max():.3f} dB"
+    assert diff[blos].max() <= TOL_DB, f"BLOS max |Δ| {diff[blos].max():.3f} dB"
+    assert set(np.unique(g["error_number"])) >= {3.0, 4.0}  # links ITM flagged are among them
