@@ -223,6 +223,58 @@ def _read_any(path: Path) -> Terrain:
     raise TerrainError(f"{path}: unknown terrain file type; expected .hgt or .sdf")
 
 
+def _file_bounds(path: Path) -> tuple[float, float, float, float]:
+    """Lattice bounds (lat_min, lat_max, lon_min, lon_max) of one tile from its name (and .hgt size)."""
+    suffix = path.suffix.lower()
+    if suffix == ".hgt":
+        m = _HGT_NAME.match(path.name)
+        n_side = next((n for n in _HGT_SIZES if path.stat().st_size == 2 * n * n), None)
+        if m is None or n_side is None:
+            return read_hgt(path).bounds  # raises the reader's own error
+        lat_s = int(m.group(2)) * (1 if m.group(1).upper() == "N" else -1)
+        lon_w = int(m.group(4)) * (1 if m.group(3).upper() == "E" else -1)
+        span = (n_side - 1) / _HGT_SIZES[n_side]
+        return (float(lat_s), lat_s + span, float(lon_w), lon_w + span)
+    if suffix == ".sdf":
+        m = _SDF_NAME.match(path.name)
+        if m is None:
+            return read_sdf(path).bounds
+        ippd = _SDF_IPPD[m.group(5) is not None]
+        lat_s, lon_e = int(m.group(1)), _lon_east_from_west(int(m.group(4)))
+        span = (ippd - 1) / ippd
+        return (float(lat_s), lat_s + span, float(lon_e), lon_e + span)
+    raise TerrainError(f"{path}: unknown terrain file type; expected .hgt or .sdf")
+
+
+def terrain_bounds(spec: str) -> tuple[float, float, float, float]:
+    """(lat_min, lat_max, lon_min, lon_max) of what load_terrain(spec) gives, from names and sizes only.
+
+    For a .hgt/.sdf file or a directory of tiles (their bounding box, continued past 180° E as in
+    mosaic); it reads no heights, so a bad file may still fail at load. TerrainError if missing.
+    """
+    path = Path(spec)
+    if path.is_dir():
+        files = sorted(
+            f
+            for f in path.iterdir()
+            if f.is_file() and not f.name.startswith(".") and f.suffix.lower() in (".hgt", ".sdf")
+        )
+        if not files:
+            raise TerrainError(f"{path}: directory holds no .hgt or .sdf tiles")
+        boxes = [_file_bounds(f) for f in files]
+        if max(b[2] for b in boxes) - min(b[2] for b in boxes) > 180.0:
+            boxes = [(a, b, c + 360.0, d + 360.0) if c < 0 else (a, b, c, d) for a, b, c, d in boxes]
+        return (
+            min(b[0] for b in boxes),
+            max(b[1] for b in boxes),
+            min(b[2] for b in boxes),
+            max(b[3] for b in boxes),
+        )
+    if not path.exists():
+        raise TerrainError(f"{spec}: no such terrain file or directory (or use synthetic[:SEED])")
+    return _file_bounds(path)
+
+
 def load_terrain(spec: str, frame: EnuFrame | None) -> Terrain:
     """Terrain from a spec: a .hgt/.sdf file, a directory of tiles (mosaic), or synthetic[:SEED] + frame."""
     if spec == "synthetic" or spec.startswith("synthetic:"):

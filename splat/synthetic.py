@@ -194,3 +194,14 @@ def relief_terrain(
     )
     heights += _gaussians(x, y, peaks)
     return Terrain(np.rint(np.maximum(heights, 0.0)), r_lo / ppd, c_lo / ppd, ppd, f"relief:{seed}")
+
+
+def synthetic_bounds(
+    frame: EnuFrame,
+    *,
+    ppd: int = 1200,
+    extent_enu_m: tuple[float, float, float, float] = (-3000.0, 11000.0, -3000.0, 11000.0),
+) -> tuple[float, float, float, float]:
+    """(lat_min, lat_max, lon_min, lon_max) of synthetic_terrain's lattice for these arguments."""
+    r_lo, r_hi, c_lo, c_hi = _lattice_box(frame, ppd, extent_enu_m)
+    return (r_lo / ppd, r_hi / ppd, c_lo / ppd, c_hi / ppd)

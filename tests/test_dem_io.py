@@ -306,3 +306,37 @@ def test_hgt_through_srtm2sdf_reads_back_and_our_writer_matches(tmp_path: Path, 
     )
     assert ours.name == theirs.name
     assert ours.read_bytes() == theirs.read_bytes()
+
+
+def test_terrain_bounds_from_names_equal_the_loaded_ones(tmp_path: Path) -> None:
+    from splat.dem_io import terrain_bounds
+
+    hgt = _write_hgt(tmp_path / "S34W071.hgt", _hgt_array(2))
+    assert terrain_bounds(str(hgt)) == load_terrain(str(hgt), None).bounds == (-34.0, -33.0, -71.0, -70.0)
+    t = _integer_terrain(9, (5, 5), -0.01, -0.01)
+    paths = write_sdf_tiles(t, tmp_path / "seam", lat_range_deg=(-0.01, 0.0), lon_range_deg=(-0.01, 0.0))
+    assert len(paths) == 4  # both sides of the equator and of the prime meridian
+    assert terrain_bounds(str(paths[0])) == load_terrain(str(paths[0]), None).bounds
+    seam = terrain_bounds(str(tmp_path / "seam"))
+    assert seam == pytest.approx(load_terrain(str(tmp_path / "seam"), None).bounds, abs=1e-12)
+    with pytest.raises(TerrainError, match="no such terrain file"):
+        terrain_bounds(str(tmp_path / "N00E000.hgt"))
+
+
+def test_tiles_on_both_sides_of_the_antimeridian_join_east_of_180(tmp_path: Path) -> None:
+    from splat.dem_io import terrain_bounds
+    from splat.splat_path import canonical_sites, lattice_heights_m
+
+    west, east = _hgt_array(11), _hgt_array(12)
+    _write_hgt(tmp_path / "S17E179.hgt", west)
+    _write_hgt(tmp_path / "S17W180.hgt", east)
+    m = load_terrain(str(tmp_path), None)
+    assert m.bounds == pytest.approx(terrain_bounds(str(tmp_path)), abs=1e-12)
+    assert m.bounds == pytest.approx((-17.0, -16.0, 179.0, 181.0), abs=1e-12)
+    i, j = 300, 600  # file row from the north, column from the west of S17W180
+    lat, lon = -16.0 - i / 1200, -180.0 + j / 1200
+    assert float(m.height_nearest(lat, lon)) == east[i, j]  # given as negative degrees
+    assert float(m.height_nearest(lat, lon + 360.0)) == east[i, j]
+    assert float(m.height_nearest(lat, 179.5)) == west[i, 600]
+    la, lw = canonical_sites(np.array([lat, lat]), np.array([lon, 179.5]))
+    np.testing.assert_allclose(lattice_heights_m(m, la, lw), [east[i, j], west[i, 600]], atol=1e-9)

@@ -330,6 +330,8 @@ def test_relative_terrain_paths_resolve_against_the_scenario_folder(
         '[[targets]]\nname = "T1"\nstart_enu_m = [0, 0, 0]\nmax_loss_db = 100\n'
         "[[uavs]]\nid = 1\ns_bar_mps = 20\nvz_bar_mps = 10\nstart_enu_m = [0, 0, 300]\n"
     )
+    (tmp_path / "runs" / "tiles").mkdir()
+    (tmp_path / "runs" / "tiles" / "N63E010.hgt").write_bytes(bytes(2 * 1201 * 1201))  # load checks cover
     monkeypatch.chdir(tmp_path)
     sc = load_scenario(Path("runs/here/s.toml"))
     assert Path(sc.terrain.spec) == (tmp_path / "runs" / "tiles" / "N63E010.hgt").absolute()

@@ -154,7 +154,11 @@ class Scenario:
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario TOML file; any problem raises a one-line ScenarioError."""
+    """Read and validate a scenario TOML file; any problem raises a one-line ScenarioError.
+
+    Unlike parse_scenario it looks at the terrain: a .hgt/.sdf terrain must exist and, like a synthetic
+    one, cover the airspace, the base, the UAVs' starts and the targets' tracks (uavrelay.coverage).
+    """
     source = str(path)
     try:
         text = Path(path).read_bytes().decode("utf-8")
@@ -168,7 +172,7 @@ def load_scenario(path: str | Path) -> Scenario:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(source, "", f"TOML syntax error: {exc}") from None
-    return parse_scenario(data, source)
+    return _check_coverage(parse_scenario(data, source))
 
 
 def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
@@ -179,6 +183,14 @@ def parse_scenario(data: dict[str, Any], source: str) -> Scenario:
     uavs, events = _check_events(sc, data, source)
     sc = replace(sc, uavs=uavs, events=events)
     _check_fades(sc, source)
+    return sc
+
+
+def _check_coverage(sc: Scenario) -> Scenario:
+    """The scenario, once its terrain is known to cover the airspace, base, UAVs and targets."""
+    from uavrelay.coverage import check_terrain_covers
+
+    check_terrain_covers(sc)
     return sc
 
 
