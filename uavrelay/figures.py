@@ -35,7 +35,7 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from uavrelay.recorder import terrain_grid
+    from uavrelay.recorder import scene_extent, terrain_grid
     from uavrelay.runtime import build_world
     from uavrelay.scenario import load_scenario
 
@@ -48,7 +48,7 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
     scn = load_scenario(scn_path)
     traj = read_trajectories(traj_path)
     summary: dict[str, Any] = json.loads(summary_path.read_text())
-    xs, ys, h = terrain_grid(build_world(scn))
+    xs, ys, h = terrain_grid(build_world(scn), scene_extent(scn))
     out = run_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
