@@ -168,3 +168,29 @@ def test_splat_backend_from_the_cli(tmp_path: Path) -> None:
     a = np.array([float(r["loss_db"]) for r in _read(tmp_path / "itm.csv")])
     b = np.array([float(r["loss_db"]) for r in _read(tmp_path / "sp.csv")])
     assert np.abs(a - b).max() <= 0.03
+
+
+def test_golden_links_on_a_hgt_tile_west_of_greenwich(tmp_path: Path) -> None:
+    """`uavrelay pathloss --terrain N39W106.hgt` reproduces SPLAT!'s recorded losses there (no SPLAT!)."""
+    from splat.golden import read_golden, relief_golden_path
+    from splat.validation import CASES
+
+    case = CASES["NW"]
+    t = case.terrain()  # exported to SPLAT!'s tiles edge-filled: the .hgt holds the same lattice values
+    k = np.arange(1201, dtype=np.float64)
+    rows = np.clip(np.rint((40.0 - k / 1200 - t.lat0_deg) * 1200), 0, t.shape[0] - 1).astype(int)
+    cols = np.clip(np.rint((-106.0 + k / 1200 - t.lon0_deg) * 1200), 0, t.shape[1] - 1).astype(int)
+    hgt = tmp_path / "N39W106.hgt"
+    hgt.write_bytes(t.heights_m[np.ix_(rows, cols)].astype(">i2").tobytes())
+    g = read_golden(relief_golden_path(Path(__file__).parent / "golden", "NW"))
+    lines = [",".join(ENU_ROWS[0].split(",")[:6])] + [
+        ",".join(repr(float(g[c][i])) for c in ENU_ROWS[0].split(",")[:6]) for i in range(g["loss_db"].size)
+    ]
+    out = tmp_path / "out.csv"
+    args = ["pathloss", "--terrain", str(hgt), "--links", str(_write(tmp_path / "in.csv", lines))]
+    assert main([*args, "--out", str(out), "--origin", f"{case.lat0_deg},{case.lon0_deg}"]) == 0
+    loss = np.array([float(r["loss_db"]) for r in _read(out)])
+    diff = np.abs(loss - g["loss_db"])
+    blos = g["mode"] > 1
+    assert blos.sum() >= 50
+    assert diff[~blos].max() <= 0.03 and diff[blos].max() <= 0.03, (diff[~blos].max(), diff[blos].max())
