@@ -135,8 +135,8 @@ def _check_terrain(scenario: Path) -> None:
 
 def render(scenario: Path, out: Path) -> str:
     """The compose file of a scenario file, as written to `out` (paths relative to out's folder)."""
+    _check_terrain(scenario)  # before loading, which would first miss a terrain file outside the folder
     scn = load_scenario(scenario)
-    _check_terrain(scenario)
     base = out.resolve().parent
     rel = os.path.relpath(scenario.resolve().parent, base)
     scenario_dir = rel if rel.startswith((".", "/")) else f"./{rel}"
