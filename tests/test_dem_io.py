@@ -257,3 +257,86 @@ def test_load_terrain_errors(tmp_path: Path) -> None:
     _write_hgt(gap / "N64E011.hgt", _hgt_array(7))
     with pytest.raises(TerrainError, match=r"gap.*full rectangle"):
         load_terrain(str(gap), None)
+
+
+# ---------------------------------------------------------------- srtm2sdf (Debian's splat package)
+
+# the four quadrants, the tile east of Greenwich (SPLAT!'s …:359:0) and the one south-west of (0, 0)
+QUADRANT_TILES = ["N45E006", "N39W106", "S34E019", "S34W071", "N51E000", "S01W001"]
+
+
+@pytest.mark.splat_binary
+@pytest.mark.parametrize("name", QUADRANT_TILES)
+def test_hgt_through_srtm2sdf_reads_back_and_our_writer_matches(tmp_path: Path, name: str) -> None:
+    import shutil
+    import subprocess
+
+    from conftest import require_splat
+
+    require_splat()
+    assert shutil.which("srtm2sdf"), "srtm2sdf ships with the splat package"
+    # relief varying along both axes, heights > 0 (srtm2sdf replaces values <= 0)
+    r, c = np.mgrid[0:1201, 0:1201].astype(np.float64)
+    seed = sum(map(ord, name))
+    data = 600 + 300 * np.sin(r / 37.0 + seed) + 250 * np.cos(c / 23.0) + (r * 7 + c * 3) % 97
+    data[0, 0], data[0, -1], data[-1, 0], data[-1, -1] = 1111, 2222, 3333, 4444
+    hgt = _write_hgt(tmp_path / f"{name}.hgt", data.astype(np.int16))
+    proc = subprocess.run(
+        ["srtm2sdf", "-d", "/dev/null", hgt.name], cwd=tmp_path, capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    t = read_hgt(hgt)
+    lat0, lon0 = int(t.lat0_deg), int(t.lon0_deg)
+    theirs = tmp_path / sdf_tile_name(lat0, lon0)
+    assert theirs.is_file(), (proc.stdout, sorted(p.name for p in tmp_path.iterdir()))
+    back = read_sdf(theirs)
+    assert (back.lat0_deg, back.lon0_deg, back.shape) == (lat0, lon0, (IPPD, IPPD))
+    # srtm2sdf drops the .hgt's north row and east column (the neighbours' first ones)
+    np.testing.assert_array_equal(back.heights_m, t.heights_m[:IPPD, :IPPD])
+    rng = np.random.default_rng(seed)
+    lat = lat0 + rng.uniform(0.0, 1.0 - 1.0 / IPPD, 3000)
+    lon = lon0 + rng.uniform(0.0, 1.0 - 1.0 / IPPD, 3000)
+    np.testing.assert_array_equal(back.height_nearest(lat, lon), t.height_nearest(lat, lon))
+    for la, lo in zip(lat[:3], lon[:3], strict=True):
+        assert _raw_sdf_value(theirs, la, lo) == float(t.height_nearest(la, lo))
+    # our writer, given the .hgt, writes the same file srtm2sdf does
+    ours_dir = tmp_path / "ours"
+    (ours,) = write_sdf_tiles(
+        t, ours_dir, lat_range_deg=(lat0 + 0.5, lat0 + 0.5), lon_range_deg=(lon0 + 0.5, lon0 + 0.5)
+    )
+    assert ours.name == theirs.name
+    assert ours.read_bytes() == theirs.read_bytes()
+
+
+def test_terrain_bounds_from_names_equal_the_loaded_ones(tmp_path: Path) -> None:
+    from splat.dem_io import terrain_bounds
+
+    hgt = _write_hgt(tmp_path / "S34W071.hgt", _hgt_array(2))
+    assert terrain_bounds(str(hgt)) == load_terrain(str(hgt), None).bounds == (-34.0, -33.0, -71.0, -70.0)
+    t = _integer_terrain(9, (5, 5), -0.01, -0.01)
+    paths = write_sdf_tiles(t, tmp_path / "seam", lat_range_deg=(-0.01, 0.0), lon_range_deg=(-0.01, 0.0))
+    assert len(paths) == 4  # both sides of the equator and of the prime meridian
+    assert terrain_bounds(str(paths[0])) == load_terrain(str(paths[0]), None).bounds
+    seam = terrain_bounds(str(tmp_path / "seam"))
+    assert seam == pytest.approx(load_terrain(str(tmp_path / "seam"), None).bounds, abs=1e-12)
+    with pytest.raises(TerrainError, match="no such terrain file"):
+        terrain_bounds(str(tmp_path / "N00E000.hgt"))
+
+
+def test_tiles_on_both_sides_of_the_antimeridian_join_east_of_180(tmp_path: Path) -> None:
+    from splat.dem_io import terrain_bounds
+    from splat.splat_path import canonical_sites, lattice_heights_m
+
+    west, east = _hgt_array(11), _hgt_array(12)
+    _write_hgt(tmp_path / "S17E179.hgt", west)
+    _write_hgt(tmp_path / "S17W180.hgt", east)
+    m = load_terrain(str(tmp_path), None)
+    assert m.bounds == pytest.approx(terrain_bounds(str(tmp_path)), abs=1e-12)
+    assert m.bounds == pytest.approx((-17.0, -16.0, 179.0, 181.0), abs=1e-12)
+    i, j = 300, 600  # file row from the north, column from the west of S17W180
+    lat, lon = -16.0 - i / 1200, -180.0 + j / 1200
+    assert float(m.height_nearest(lat, lon)) == east[i, j]  # given as negative degrees
+    assert float(m.height_nearest(lat, lon + 360.0)) == east[i, j]
+    assert float(m.height_nearest(lat, 179.5)) == west[i, 600]
+    la, lw = canonical_sites(np.array([lat, lat]), np.array([lon, 179.5]))
+    np.testing.assert_allclose(lattice_heights_m(m, la, lw), [east[i, j], west[i, 600]], atol=1e-9)

@@ -39,7 +39,7 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
     from uavrelay.runtime import build_world
     from uavrelay.scenario import load_scenario
     from uavrelay.tools.figure_losses import draw_routed_losses
-    from uavrelay.tools.recorder import terrain_grid
+    from uavrelay.tools.recorder import scene_extent, terrain_grid
 
     run_dir = Path(run_dir)
     traj_path, summary_path = run_dir / "trajectories.csv", run_dir / "summary.json"
@@ -50,7 +50,7 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
     scn = load_scenario(scn_path)
     traj = read_trajectories(traj_path)
     summary: dict[str, Any] = json.loads(summary_path.read_text())
-    xs, ys, h = terrain_grid(build_world(scn))
+    xs, ys, h = terrain_grid(build_world(scn), scene_extent(scn))
     out = run_dir / "figures"
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
