@@ -13,6 +13,8 @@ import numpy as np
 
 from splat.dem_io import terrain_bounds
 from splat.errors import TerrainError
+from splat.families import EXTENT_ENU_M as FAMILY_EXTENT_ENU_M
+from splat.families import is_family_spec
 from splat.geo import EnuFrame
 from splat.synthetic import synthetic_bounds
 from uavrelay.schema_parse import ScenarioError
@@ -50,8 +52,11 @@ def coverage_points(sc: Scenario) -> list[tuple[str, float, float]]:
 def scenario_terrain_bounds(sc: Scenario) -> tuple[float, float, float, float]:
     """(lat_min, lat_max, lon_min, lon_max) of the terrain the scenario's processes will load."""
     spec = sc.terrain.spec
+    frame = EnuFrame(sc.origin.lat_deg, sc.origin.lon_deg)
     if spec == "synthetic" or spec.startswith("synthetic:"):
-        return synthetic_bounds(EnuFrame(sc.origin.lat_deg, sc.origin.lon_deg), ppd=sc.terrain.ppd)
+        return synthetic_bounds(frame, ppd=sc.terrain.ppd)
+    if is_family_spec(spec):
+        return synthetic_bounds(frame, ppd=sc.terrain.ppd, extent_enu_m=FAMILY_EXTENT_ENU_M)
     return terrain_bounds(spec)
 
 
