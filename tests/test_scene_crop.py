@@ -2,7 +2,7 @@
 
 A short lockstep run of paper scenario 1 moved onto an SRTM tile west of Greenwich; the terrain mesh
 in its recording.rrd and the axes of its trajectory figure (`uavrelay figures`) must span the
-airspace, base and targets plus the margin (uavrelay.tools.recorder.scene_extent), some 9 km, not the
+airspace, base and targets plus the margin (uavrelay.tools.scene.scene_extent), some 9 km, not the
 tile's ~85 km.
 """
 
@@ -18,7 +18,7 @@ from matplotlib.figure import Figure
 
 from uavrelay.scenario import load_scenario
 from uavrelay.tools import cli, launcher
-from uavrelay.tools.recorder import TERRAIN_STEP_M, scene_extent
+from uavrelay.tools.scene import TERRAIN_STEP_M, scene_extent
 
 SCENARIO1 = Path(__file__).resolve().parent.parent / "scenarios" / "paper_scenario1.toml"
 

@@ -29,7 +29,7 @@ from browser_util import Chromium, require_chromium
 from PIL import Image
 
 from uavrelay.tools import launcher
-from uavrelay.tools.recorder import height_colours
+from uavrelay.tools.scene import height_colours
 from uavrelay.tools.webview import stop_group
 
 SCENARIO = Path("scenarios/paper_scenario1.toml")

@@ -39,7 +39,7 @@ def make_figures(run_dir: Path, scenario: Path | None = None) -> list[Path]:
     from uavrelay.runtime import build_world
     from uavrelay.scenario import load_scenario
     from uavrelay.tools.figure_losses import draw_routed_losses
-    from uavrelay.tools.recorder import scene_extent, terrain_grid
+    from uavrelay.tools.scene import scene_extent, terrain_grid
 
     run_dir = Path(run_dir)
     traj_path, summary_path = run_dir / "trajectories.csv", run_dir / "summary.json"
