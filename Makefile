@@ -43,7 +43,7 @@ view: $(STAMP)  ## open the newest run's recording (runs/*/recording.rrd) in the
 	if [ -z "$$last" ]; then echo "no run in runs/: make run first" >&2; exit 1; fi; \
 	$(VENV)/bin/uavrelay view "$$last"
 
-BENCHES ?= propagation mpc topology planner run service
+BENCHES ?= agreement propagation mpc topology planner run service
 
 bench: $(STAMP)  ## run every benchmark, writing docs/results/<name>.json (BENCHES=... for some)
 	@for b in $(BENCHES); do echo "bench $$b" >&2; \

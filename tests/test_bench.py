@@ -62,3 +62,17 @@ def test_planner_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
     cases = {r["case"]: r for r in rep["results"]}
     assert set(cases) == {f"paper_scenario{i}/{c}" for i in (1, 2) for c in ("warm-up", "re-plan")}
     assert all(r["unit"] == "s" and 0 < r["min"] <= r["median"] <= r["max"] for r in cases.values())
+
+
+def test_agreement_bench_rows_by_splat_mode(capsys: pytest.CaptureFixture[str]) -> None:
+    """Plumbing (the NW case, 24 links): a row per SPLAT! mode group, |Δ| within the test's 0.03 dB."""
+    require_splat()
+    assert main(["bench", "agreement", "--json", "--quick"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    rows = {r["case"]: r for r in rep["results"]}
+    assert set(rows) == {"NW/line of sight", "NW/beyond line of sight"}
+    assert sum(r["links"] + r["excluded"] for r in rows.values()) == 24
+    for r in rows.values():
+        assert r["unit"] == "dB" and r["runs"] == max(r["links"], 1) and r["lon_deg"] < 0
+        if r["links"]:
+            assert 0.0 <= r["median"] <= r["max"] <= 0.03

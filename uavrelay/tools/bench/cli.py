@@ -7,11 +7,12 @@ import json
 import sys
 from pathlib import Path
 
-from uavrelay.tools.bench import mpc, planner, propagation, service, topology
+from uavrelay.tools.bench import agreement, mpc, planner, propagation, service, topology
 from uavrelay.tools.bench import run as run_bench
 from uavrelay.tools.bench.common import format_table, report, write_whole
 
 BENCHES = {
+    "agreement": agreement.run,
     "propagation": propagation.run,
     "mpc": mpc.run,
     "topology": topology.run,
