@@ -247,6 +247,18 @@ def _file_bounds(path: Path) -> tuple[float, float, float, float]:
     raise TerrainError(f"{path}: unknown terrain file type; expected .hgt or .sdf")
 
 
+def _tile_files(path: Path) -> list[Path]:
+    """The .hgt/.sdf tiles of a directory, sorted by name; TerrainError if it holds none."""
+    files = sorted(
+        f
+        for f in path.iterdir()
+        if f.is_file() and not f.name.startswith(".") and f.suffix.lower() in (".hgt", ".sdf")
+    )
+    if not files:
+        raise TerrainError(f"{path}: directory holds no .hgt or .sdf tiles")
+    return files
+
+
 def terrain_bounds(spec: str) -> tuple[float, float, float, float]:
     """(lat_min, lat_max, lon_min, lon_max) of what load_terrain(spec) gives, from names and sizes only.
 
@@ -255,13 +267,7 @@ def terrain_bounds(spec: str) -> tuple[float, float, float, float]:
     """
     path = Path(spec)
     if path.is_dir():
-        files = sorted(
-            f
-            for f in path.iterdir()
-            if f.is_file() and not f.name.startswith(".") and f.suffix.lower() in (".hgt", ".sdf")
-        )
-        if not files:
-            raise TerrainError(f"{path}: directory holds no .hgt or .sdf tiles")
+        files = _tile_files(path)
         boxes = [_file_bounds(f) for f in files]
         if max(b[2] for b in boxes) - min(b[2] for b in boxes) > 180.0:
             boxes = [(a, b, c + 360.0, d + 360.0) if c < 0 else (a, b, c, d) for a, b, c, d in boxes]
@@ -293,13 +299,7 @@ def load_terrain(spec: str, frame: EnuFrame | None) -> Terrain:
         return terrain_from_family_spec(spec, frame)
     path = Path(spec)
     if path.is_dir():
-        files = sorted(
-            f
-            for f in path.iterdir()
-            if f.is_file() and not f.name.startswith(".") and f.suffix.lower() in (".hgt", ".sdf")
-        )
-        if not files:
-            raise TerrainError(f"{path}: directory holds no .hgt or .sdf tiles")
+        files = _tile_files(path)
         return mosaic([_read_any(f) for f in files], str(path))
     if not path.exists():
         raise TerrainError(f"{spec}: no such terrain file or directory (or use synthetic[:SEED])")
