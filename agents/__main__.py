@@ -175,15 +175,16 @@ def main(argv: list[str] | None = None) -> int:
     rows = {u.id: u for u in scn.uavs}
     if args.uav not in rows:
         p.error(f"UAV {args.uav} is not in {args.scenario} (ids: {sorted(rows)})")
-    world = build_world(scn)
-    planner = MpcPlanner(
-        scn.to_uav_limits(args.uav),
-        scn.to_airspace(),
-        scn.to_mpc_settings(),
-        world.site,
-        world.model,
-        clock=time.perf_counter,
-    )
+    with stop.at_once(log):
+        world = build_world(scn)
+        planner = MpcPlanner(
+            scn.to_uav_limits(args.uav),
+            scn.to_airspace(),
+            scn.to_mpc_settings(),
+            world.site,
+            world.model,
+            clock=time.perf_counter,
+        )
     cfg = bus_config(args)
     bus = Bus(cfg)
     ticks: queue.Queue[Tick] = queue.Queue()

@@ -39,8 +39,10 @@ def main(argv: list[str] | None = None) -> int:
     log = setup_logging("ground_station")
     stop = stop_on_signals()  # SIGTERM (docker stop, the launcher's stop): leave the loop, exit 0
     scn = load_or_exit(args.scenario, "ground_station")
-    world = build_world(scn)
-    gs = GroundStation(scn, world.model)
+    with stop.at_once(log):  # the warm-up (the chain planner's layout search) ends on SIGTERM too
+        world = build_world(scn)
+        log.info("warming up")
+        gs = GroundStation(scn, world.model)
     cfg = bus_config(args)
     bus = Bus(cfg)
     ticks: queue.Queue[Tick] = queue.Queue()

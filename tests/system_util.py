@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+import json
+import os
 import queue
+import signal
 import subprocess
+import sys
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -94,3 +99,93 @@ class SystemRun:
         if self.bus is not None:
             self.bus.close()
         stop_all(self.launch)
+
+
+class CliRun:
+    """`uavrelay run` as a user starts it (a subprocess of its own), observed from outside.
+
+    PIDs and the bus endpoint come from DIR/run.json, as a user finds them; the launcher's stdout and
+    stderr go to DIR/../<name>.out / .err.
+    """
+
+    def __init__(self, out: Path, *flags: str, scenario: str = "paper_scenario1.toml") -> None:
+        self.out = out
+        self.out_log = out.with_suffix(".out")
+        self.err_log = out.with_suffix(".err")
+        cmd = [sys.executable, "-m", "uavrelay.cli", "run", str(ROOT / "scenarios" / scenario)]
+        with self.out_log.open("wb") as o, self.err_log.open("wb") as e:
+            self.popen = subprocess.Popen(
+                [*cmd, "--out", str(out), *flags], stdout=o, stderr=e, cwd=ROOT, start_new_session=True
+            )
+        self.pids: dict[str, int] = {}
+        self.obs = Observed()
+        self.bus: Bus | None = None
+
+    def run_file(self, timeout_s: float, until: Callable[[dict[str, Any]], bool]) -> dict[str, Any]:
+        """DIR/run.json once until(it) holds (it is rewritten at each start); every PID seen is kept."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            try:
+                data = json.loads((self.out / "run.json").read_text())
+            except (OSError, ValueError):
+                data = None
+            if data is not None:
+                self.pids |= data["pids"]
+                if until(data):
+                    return data
+            if self.popen.poll() is not None:
+                raise AssertionError(f"the launcher ended ({self.popen.returncode}): {self.stderr()}")
+            if time.monotonic() > deadline:
+                raise AssertionError(f"run.json: not there after {timeout_s} s ({data})")
+            time.sleep(0.05)
+
+    def observe(self, timeout_s: float = 60.0) -> None:
+        """Join the run's bus (endpoint and run id from run.json) and record ticks, events, topologies."""
+        data = self.run_file(timeout_s, lambda d: "router" in d["pids"])
+        self.bus = Bus(BusConfig(endpoint=data["endpoint"], run=data["run"]))
+        put, run = self.obs.items.put, data["run"]
+        self.bus.subscribe(keys.tick(run), Tick, lambda m, _k: put((time.monotonic(), m)))
+        self.bus.subscribe(keys.event(run), Event, lambda m, _k: put((time.monotonic(), m)))
+        self.bus.subscribe(keys.topology(run), TopologyMsg, lambda m, _k: put((time.monotonic(), m)))
+
+    def wait(self, timeout_s: float) -> int:
+        """The launcher's exit status; fail if it is still running after timeout_s."""
+        try:
+            return int(self.popen.wait(timeout=timeout_s))
+        except subprocess.TimeoutExpired:
+            raise AssertionError(f"the launcher still running after {timeout_s} s") from None
+
+    def stdout(self) -> str:
+        """What the launcher printed on stdout so far."""
+        return self.out_log.read_text()
+
+    def stderr(self) -> str:
+        """What the launcher printed on stderr so far."""
+        return self.err_log.read_text()
+
+    def survivors(self) -> list[str]:
+        """Names of the launcher's children (as run.json listed them) still running."""
+        return [n for n, pid in self.pids.items() if running(pid)]
+
+    def __enter__(self) -> CliRun:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        if self.bus is not None:
+            self.bus.close()
+        if self.popen.poll() is None:
+            os.kill(self.popen.pid, signal.SIGKILL)
+            self.popen.wait()
+        for pid in self.pids.values():  # what this test started, by PID
+            if running(pid):
+                with contextlib.suppress(ProcessLookupError):
+                    os.killpg(pid, signal.SIGKILL)
+
+
+def running(pid: int) -> bool:
+    """True while process pid exists and is not a zombie."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return False
+    return stat.rpartition(")")[2].split()[0] != "Z"

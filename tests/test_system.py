@@ -81,32 +81,6 @@ def test_the_paper_scenarios_meet_the_service_goals(tmp_path: Path, name: str) -
         assert ev["kind"] == "uav_lost"
 
 
-def test_kill_9_of_an_agent_in_realtime(tmp_path: Path) -> None:
-    with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=60.0) as sr:
-        sr.obs.wait_for(
-            lambda m: isinstance(m, Tick) and m.t_s >= 20.0 and 2 in m.live, 60.0, "tick 20 with UAV 2"
-        )
-        t_kill = time.monotonic()
-        os.killpg(sr.launch.procs["uav2"].popen.pid, signal.SIGKILL)
-        sr.launch.procs["uav2"].killed_on_purpose = True
-        t_det, _ = sr.obs.wait_for(
-            lambda m: isinstance(m, Event) and m.kind == "uav_lost_detected" and m.uav == 2,
-            10.0,
-            "detection of UAV 2's loss",
-        )
-        assert t_det - t_kill <= 2.0
-        sr.obs.wait_for(
-            lambda m: isinstance(m, TopologyMsg) and 2 not in m.uavs and "lost" in m.reason,
-            10.0,
-            "a topology without UAV 2",
-        )
-        assert sr.wait_exit("world", 60.0) == 0
-        for name in ("ground_station", "uav1", "uav3", "uav4"):
-            assert sr.wait_exit(name, 20.0) == 0, name
-    s = _summary(tmp_path)
-    assert any(e["kind"] == "uav_lost" and e["uav"] == 2 for e in s["events"])
-
-
 def test_sigstop_of_an_agent_is_declared_lost_by_the_lease(tmp_path: Path) -> None:
     with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=40.0) as sr:
         sr.obs.wait_for(
@@ -115,7 +89,6 @@ def test_sigstop_of_an_agent_is_declared_lost_by_the_lease(tmp_path: Path) -> No
         pid = sr.launch.procs["uav3"].popen.pid
         t_stop = time.monotonic()
         os.killpg(pid, signal.SIGSTOP)
-        sr.launch.procs["uav3"].killed_on_purpose = True
         try:
             t_det, _ = sr.obs.wait_for(
                 lambda m: isinstance(m, Event) and m.kind == "uav_lost_detected" and m.uav == 3,

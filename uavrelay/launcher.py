@@ -1,15 +1,26 @@
 """`uavrelay run SCENARIO`: the router, the world, the ground station and every agent as local processes.
 
-It shows progress, SIGKILLs the agent of a "lost" event at its time and starts a joining agent at
-its time, stops everything at the end or on Ctrl-C, and exits non-zero naming any process that died
-unexpectedly. Each process logs to ``DIR/logs/<name>.log``. A recorder (``uavrelay.recorder``) turns
-the bus into ``DIR/recording.rrd``; the world waits for it; ``DIR/figures/`` is drawn at the end.
+It shows progress, SIGKILLs the agent of a "lost" event at its time and starts a joining agent at its
+time. Each process logs to ``DIR/logs/<name>.log``; ``DIR/run.json`` holds the run id, the endpoint
+and every process's PID (also its process group) while the run runs. A recorder
+(``uavrelay.recorder``) turns the bus into ``DIR/recording.rrd``; the world waits for it;
+``DIR/figures/`` is drawn at the end.
+
+Only the world's end ends a run. An agent that dies (any signal, any time, before or after tick 0) is
+a lost UAV: the launcher says so, tells the world (a ``uav_exited`` event, repeated until the world
+declares the UAV lost) and the run goes on; it is in summary.json's events (``"scheduled": false``).
+A ground station, recorder or router that dies is named at once and the run goes on without it; the
+exit status is then 1. If the world dies, the launcher stops the rest, names the world (and whatever
+else died on its own) and exits 1. SIGTERM, SIGINT or SIGHUP stop every child: SIGTERM to each
+process group (the router last), STOP_WAIT_S, then SIGKILL; the exit status is 128 + the signal.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
+import json
+import math
 import os
 import queue
 import signal
@@ -17,17 +28,24 @@ import socket
 import subprocess
 import sys
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from uavrelay import keys
 from uavrelay.bus import Bus, BusConfig
 from uavrelay.figures import make_figures
 from uavrelay.messages import Event, Tick
 from uavrelay.scenario import Scenario, load_scenario
+from uavrelay.stopping import SignalStop, Stopped
 
 JOIN_LEAD_S = 3.0  # start a joining agent this much simulated time early (it needs a moment to boot)
 READY_TIMEOUT_S = 60.0
+FINISH_WAIT_S = 20.0  # after the world's end, how long (wall) the others may take to end by themselves
+STOP_WAIT_S = 20.0  # after SIGTERM, how long (wall) a child may take to end before SIGKILL
+EXIT_NOTICE_S = 1.0  # repeat a uav_exited event this often (wall) until the world declares the UAV lost
+RUN_FILE = "run.json"
 
 
 @dataclass
@@ -36,7 +54,14 @@ class Proc:
 
     name: str
     popen: subprocess.Popen[bytes]
-    killed_on_purpose: bool = False
+    killed_on_purpose: bool = False  # the launcher killed it (a scheduled loss)
+    judged: bool = False  # its end has been noticed and judged
+
+    @property
+    def uav(self) -> int | None:
+        """The UAV id of an agent (uav3 → 3), else None."""
+        rest = self.name.removeprefix("uav")
+        return int(rest) if rest != self.name and rest.isdigit() else None
 
 
 @dataclass
@@ -52,21 +77,36 @@ class Launch:
     speed: float
     duration: float
     procs: dict[str, Proc] = field(default_factory=dict)
+    guard: SignalStop = field(default_factory=SignalStop)
 
     def spawn(self, name: str, module: str, *extra: str) -> Proc:
         """Start `python -m module` in its own process group, logging to DIR/logs/<name>.log."""
         logs = self.out / "logs"
         logs.mkdir(parents=True, exist_ok=True)
-        fh = (logs / f"{name}.log").open("ab")
         cmd = [sys.executable, "-m", module, "--connect", self.endpoint, "--run", self.run_id, *extra]
-        proc = Proc(
-            name,
-            subprocess.Popen(
+        with self.guard.held(), (logs / f"{name}.log").open("ab") as fh:  # no stop between start and note
+            popen = subprocess.Popen(
                 cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
-            ),
-        )
-        self.procs[name] = proc
+            )
+            proc = self.procs[name] = Proc(name, popen)
+            self.write_run_file()
         return proc
+
+    def write_run_file(self) -> None:
+        """DIR/run.json: run id, endpoint, the launcher's PID and each child's (written whole)."""
+        data = {
+            "run": self.run_id,
+            "endpoint": self.endpoint,
+            "launcher": os.getpid(),
+            "pids": {n: p.popen.pid for n, p in self.procs.items()},
+        }
+        tmp = self.out / f".{RUN_FILE}.tmp"
+        tmp.write_text(json.dumps(data, indent=1) + "\n")
+        os.replace(tmp, self.out / RUN_FILE)
+
+    def log_of(self, name: str) -> Path:
+        """DIR/logs/<name>.log."""
+        return self.out / "logs" / f"{name}.log"
 
     def common(self) -> list[str]:
         """Flags of world, ground station and agents."""
@@ -88,26 +128,128 @@ def free_port() -> int:
 
 
 def start_router(launch: Launch) -> None:
-    """Start the router and wait until it listens."""
+    """Start the router and wait until it listens; then write DIR/run.json."""
     logs = launch.out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
-    p = subprocess.Popen(
-        [sys.executable, "-m", "uavrelay.router", "--listen", launch.endpoint],
-        stdout=subprocess.PIPE,
-        stderr=(logs / "router.log").open("ab"),
-        stdin=subprocess.DEVNULL,
-        start_new_session=True,
-    )
-    launch.procs["router"] = Proc("router", p)
+    with launch.guard.held(), (logs / "router.log").open("ab") as err:
+        p = subprocess.Popen(
+            [sys.executable, "-m", "uavrelay.router", "--listen", launch.endpoint],
+            stdout=subprocess.PIPE,
+            stderr=err,
+            stdin=subprocess.DEVNULL,
+            start_new_session=True,
+        )
+        launch.procs["router"] = Proc("router", p)
     assert p.stdout is not None
     deadline = time.monotonic() + READY_TIMEOUT_S
     while time.monotonic() < deadline:
         line = p.stdout.readline()
         if line.strip() == b"ready":
+            launch.write_run_file()  # run.json appears once its endpoint listens
             return
         if p.poll() is not None:
             break
     raise RuntimeError(f"the router did not start (see {logs / 'router.log'})")
+
+
+def how(code: int) -> str:
+    """An exit status in words: 'SIGKILL' for -9, 'exit 1' for 1."""
+    if code < 0:
+        try:
+            return signal.Signals(-code).name
+        except ValueError:
+            return f"signal {-code}"
+    return f"exit {code}"
+
+
+@dataclass
+class Watch:
+    """What the launcher knows of a run while it goes on."""
+
+    t_s: float = -math.inf  # the newest tick's time
+    final: bool = False  # the world's final tick has come
+    exited: dict[int, str] = field(default_factory=dict)  # dead agent → how, until the world's uav_lost
+    lost: set[int] = field(default_factory=set)  # UAVs the world has declared lost
+    failed: list[str] = field(default_factory=list)  # processes (not agents) that died on their own
+    noticed: float = -math.inf  # when (monotonic) the last uav_exited events went out
+
+
+def judge(launch: Launch, w: Watch, quiet: bool, running: bool = True) -> None:
+    """Notice the children that ended since the last call: an agent is a lost UAV, another a failure.
+
+    Exit 0 once the last tick has come is a normal end; any other end before it, or non-zero, is a
+    death. The world is judged by `run` itself.
+    """
+    near_end = w.final or w.t_s >= launch.duration - launch.scn.clock.tick_s - 1e-6
+    for p in launch.procs.values():
+        code = p.popen.poll()
+        if p.name == "world" or p.judged or code is None:
+            continue
+        p.judged = True
+        if code == 0 and near_end:
+            continue
+        what = f"{p.name} ({how(code)}, log {launch.log_of(p.name)})"
+        if p.uav is None:
+            w.failed.append(what)
+            print(f"{what} died: the run goes on without it", file=sys.stderr, flush=True)
+        elif not p.killed_on_purpose and running:
+            if p.uav not in w.lost:
+                w.exited[p.uav] = how(code)
+            if not quiet:
+                t = f"t={w.t_s:.0f} s" if w.t_s >= 0 else "before tick 0"
+                print(f"  {what} ended {t}: UAV {p.uav} is lost, the run goes on", flush=True)
+
+
+def tell_world(launch: Launch, bus: Bus, w: Watch) -> None:
+    """Publish uav_exited for every dead agent the world has not declared lost yet (every EXIT_NOTICE_S)."""
+    now = time.monotonic()
+    if not w.exited or now - w.noticed < EXIT_NOTICE_S:
+        return
+    w.noticed = now
+    for uav, what in w.exited.items():
+        bus.publish(
+            keys.event(launch.run_id), Event(kind="uav_exited", t_s=max(w.t_s, 0.0), uav=uav, detail=what)
+        )
+
+
+def supervise(launch: Launch, bus: Bus, events: queue.Queue[tuple[Any, ...]], quiet: bool) -> Watch:
+    """Follow the run until the world ends: scheduled losses and joins, progress, deaths."""
+    scn = launch.scn
+    lost = {e.uav: e.t_s for e in scn.events if e.kind == "uav_lost"}
+    joins = {u.id: u.start_t_s for u in scn.uavs if u.start_t_s > 0}
+    w = Watch()
+    last_print = -1e9
+    while launch.procs["world"].popen.poll() is None:
+        items: list[tuple[Any, ...]] = []
+        with contextlib.suppress(queue.Empty):
+            items.append(events.get(timeout=0.5))
+            while True:
+                items.append(events.get_nowait())
+        for item in items:
+            if item[0] == "event":
+                _, kind, uav, t_s = item
+                if kind == "uav_lost":
+                    w.lost.add(uav)
+                    w.exited.pop(uav, None)
+                if kind != "uav_exited" and not quiet:
+                    print(f"  t={t_s:6.1f} s  {kind}:{uav}", flush=True)
+                continue
+            _, w.t_s, final = item
+            w.final |= final
+            for lost_id, t_l in lost.items():
+                p = launch.procs.get(f"uav{lost_id}")
+                if w.t_s >= t_l and p is not None and not p.killed_on_purpose and p.popen.poll() is None:
+                    p.killed_on_purpose = True
+                    launch.kill(p.name)
+            for join_id, t_j in joins.items():
+                if w.t_s >= t_j - JOIN_LEAD_S and f"uav{join_id}" not in launch.procs:
+                    launch.spawn(f"uav{join_id}", "agents", *launch.common(), "--uav", str(join_id))
+            if not quiet and w.t_s - last_print >= 30.0:
+                last_print = w.t_s
+                print(f"  t={w.t_s:6.1f} s / {launch.duration:.0f} s", flush=True)
+        judge(launch, w, quiet)
+        tell_world(launch, bus, w)
+    return w
 
 
 def run(
@@ -135,106 +277,101 @@ def run(
         speed if speed is not None else scn.clock.speed,
         duration or scn.duration_s,
     )
-    events: queue.Queue[tuple[str, float]] = queue.Queue()
-    lost = {e.uav: e.t_s for e in scn.events if e.kind == "uav_lost"}
-    joins = {u.id: u.start_t_s for u in scn.uavs if u.start_t_s > 0}
-    status = 0
+    guard = launch.guard
+    guard.install()
+    status = 1
     bus: Bus | None = None
     try:
         start_router(launch)
         bus = Bus(BusConfig(endpoint=launch.endpoint, run=run_id))
-        bus.subscribe(keys.tick(run_id), Tick, lambda t, _k: events.put(("tick", t.t_s)))
-        bus.subscribe(keys.event(run_id), Event, lambda e, _k: events.put((f"{e.kind}:{e.uav}", e.t_s)))
-        world_flags = [
-            "--out",
-            str(out),
-            "--mode",
-            launch.mode,
-            "--speed",
-            str(launch.speed),
-            "--duration",
-            str(launch.duration),
-        ]
-        if recording:
-            world_flags.append("--wait-recorder")
-            launch.spawn("recorder", "uavrelay.recorder", *launch.common(), "--out", str(out))
-        launch.spawn("world", "world", *launch.common(), *world_flags)
-        launch.spawn("ground_station", "ground_station", *launch.common())
-        for u in scn.uavs:
-            if u.start_t_s <= 0:
-                launch.spawn(f"uav{u.id}", "agents", *launch.common(), "--uav", str(u.id))
-        last_print = -1e9
-        while launch.procs["world"].popen.poll() is None:
-            try:
-                kind, t_s = events.get(timeout=0.5)
-            except queue.Empty:
-                if any(
-                    p.popen.poll() not in (None, 0) and not p.killed_on_purpose for p in launch.procs.values()
-                ):
-                    break
-                continue
-            if kind != "tick":
-                if not quiet:
-                    print(f"  t={t_s:6.1f} s  {kind}", flush=True)
-                continue
-            for lost_id, t_l in lost.items():
-                name = f"uav{lost_id}"
-                if t_s >= t_l and name in launch.procs and not launch.procs[name].killed_on_purpose:
-                    launch.procs[name].killed_on_purpose = True
-                    launch.kill(name)
-            for join_id, t_j in joins.items():
-                if t_s >= t_j - JOIN_LEAD_S and f"uav{join_id}" not in launch.procs:
-                    launch.spawn(f"uav{join_id}", "agents", *launch.common(), "--uav", str(join_id))
-            if not quiet and t_s - last_print >= 30.0:
-                last_print = t_s
-                print(f"  t={t_s:6.1f} s / {launch.duration:.0f} s", flush=True)
-        status = finish(launch)
-        if status == 0:
-            make_figures(out, scenario)
-    except KeyboardInterrupt:
-        print("interrupted: stopping", file=sys.stderr)
-        status = 130
+        status = _run(launch, bus, quiet, recording)
+    except Stopped:
+        pass
     finally:
+        guard.disarm()  # from here a signal only counts: a second one kills what is left at once
+        if guard.signum is not None:
+            print(f"{guard.name()}: stopping every process of the run", file=sys.stderr, flush=True)
         if bus is not None:
             bus.close()
-        stop_all(launch)
+        stop_all(launch, urgent=guard.urgent)
+        (out / RUN_FILE).unlink(missing_ok=True)
+        guard.restore()
+    if guard.signum is not None:
+        return 128 + guard.signum
     if status == 0 and not quiet:
         print(f"run finished: {out / 'summary.json'}, {out / 'recording.rrd'}, {out / 'figures'}/")
     return status
 
 
-def finish(launch: Launch) -> int:
-    """Wait for the others to end after the world; name every process that failed."""
-    deadline = time.monotonic() + 20.0
-    for p in launch.procs.values():
-        if p.name == "router":
-            continue
-        while p.popen.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-    bad = []
-    for p in launch.procs.values():
-        code = p.popen.poll()
-        if p.name == "router" or p.killed_on_purpose:
-            continue
-        if code != 0:
-            bad.append(f"{p.name} (exit {code}, log {launch.out / 'logs' / (p.name + '.log')})")
-    if bad:
-        print("processes died unexpectedly: " + "; ".join(bad), file=sys.stderr)
+def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool) -> int:
+    """Start the processes, follow the run, wait for its end, draw the figures; the exit status."""
+    events: queue.Queue[tuple[Any, ...]] = queue.Queue()
+    run_id, out = launch.run_id, launch.out
+    bus.subscribe(keys.tick(run_id), Tick, lambda t, _k: events.put(("tick", t.t_s, t.final)))
+    bus.subscribe(keys.event(run_id), Event, lambda e, _k: events.put(("event", e.kind, e.uav, e.t_s)))
+    world_flags = ["--out", str(out), "--mode", launch.mode, "--speed", str(launch.speed)]
+    world_flags += ["--duration", str(launch.duration)]
+    if recording:
+        world_flags.append("--wait-recorder")
+        launch.spawn("recorder", "uavrelay.recorder", *launch.common(), "--out", str(out))
+    launch.spawn("world", "world", *launch.common(), *world_flags)
+    launch.spawn("ground_station", "ground_station", *launch.common())
+    for u in launch.scn.uavs:
+        if u.start_t_s <= 0:
+            launch.spawn(f"uav{u.id}", "agents", *launch.common(), "--uav", str(u.id))
+    w = supervise(launch, bus, events, quiet)
+    code = launch.procs["world"].popen.wait()
+    if code != 0:
+        judge(launch, w, quiet, running=False)
+        died = [f"world ({how(code)}, log {launch.log_of('world')})", *w.failed]
+        print("the run is over, died: " + "; ".join(died), file=sys.stderr, flush=True)
         return 1
-    return 0
+    deadline = time.monotonic() + FINISH_WAIT_S  # the others end by themselves after the final tick
+    while time.monotonic() < deadline and any(
+        p.popen.poll() is None for n, p in launch.procs.items() if n != "router"
+    ):
+        time.sleep(0.05)
+    with contextlib.suppress(queue.Empty):
+        while True:
+            if (item := events.get_nowait())[0] == "tick":
+                w.final |= item[2]
+    judge(launch, w, quiet, running=False)
+    if w.failed:
+        print("processes that died: " + "; ".join(w.failed), file=sys.stderr, flush=True)
+    if not quiet:
+        report_losses(out)
+    with launch.guard.held():
+        make_figures(out, launch.scenario_path)
+    return 1 if w.failed else 0
 
 
-def stop_all(launch: Launch) -> None:
-    """SIGTERM every child still running, then SIGKILL what is left; the router last."""
-    names = [n for n in launch.procs if n != "router"] + (["router"] if "router" in launch.procs else [])
-    for n in names:
-        launch.kill(n, signal.SIGTERM)
-        p = launch.procs[n].popen
-        try:
-            p.wait(timeout=5.0)
-        except subprocess.TimeoutExpired:
+def report_losses(out: Path) -> None:
+    """Print the unscheduled losses of summary.json (if the world wrote it)."""
+    with contextlib.suppress(OSError, ValueError):
+        events = json.loads((out / "summary.json").read_text()).get("events", [])
+        lost = [f"UAV {e['uav']} at t={e['t']:.0f} s" for e in events if e.get("scheduled") is False]
+        if lost:
+            print("  lost without a schedule: " + ", ".join(lost), flush=True)
+
+
+def stop_all(launch: Launch, wait_s: float = STOP_WAIT_S, urgent: Callable[[], bool] | None = None) -> None:
+    """SIGTERM every child's process group, wait up to wait_s for them, SIGKILL the rest; the router last.
+
+    urgent() true (a second stop signal) skips the rest of the wait.
+    """
+    names = [n for n in launch.procs if n != "router"]
+    for group in (names, [n for n in ("router",) if n in launch.procs]):
+        for n in group:
+            launch.kill(n, signal.SIGTERM)
+        deadline = time.monotonic() + wait_s
+        while any(launch.procs[n].popen.poll() is None for n in group) and time.monotonic() < deadline:
+            if urgent is not None and urgent():
+                break
+            time.sleep(0.05)
+        for n in group:
             launch.kill(n, signal.SIGKILL)
-            p.wait(timeout=5.0)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                launch.procs[n].popen.wait(timeout=5.0)
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:

@@ -343,18 +343,23 @@ def main(argv: list[str] | None = None) -> int:
     add_bus_flags(p)
     args = p.parse_args(argv)
     log = setup_logging("recorder")
+    stopping: list[bool] = []  # a stop request that came before the recorder was built
+    recorder: Recorder | None = None
+
+    def on_term(_sig: int, _frame: Any) -> None:  # from the start: the file is always closed whole
+        stopping.append(True)
+        if recorder is not None:
+            recorder.stop = True
+
+    signal.signal(signal.SIGTERM, on_term)
+    signal.signal(signal.SIGINT, on_term)
     scn = load_or_exit(args.scenario, "recorder")
     cfg = bus_config(args)
     args.out.mkdir(parents=True, exist_ok=True)
     rec = rr.RecordingStream("uavrelay", recording_id=cfg.run)
     rec.save(args.out / RECORDING, default_blueprint=blueprint(scn))
     recorder = Recorder(scn, build_world(scn), rec)
-
-    def on_term(_sig: int, _frame: Any) -> None:
-        recorder.stop = True
-
-    signal.signal(signal.SIGTERM, on_term)
-    signal.signal(signal.SIGINT, on_term)
+    recorder.stop = bool(stopping)
     recorder.log_static()
     bus = Bus(cfg)
     run = cfg.run

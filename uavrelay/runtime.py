@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import atexit
+import contextlib
 import logging
 import queue
 import signal
@@ -66,14 +67,43 @@ def setup_logging(name: str, verbose: bool = False) -> logging.Logger:
     return logging.getLogger(name)
 
 
-def stop_on_signals(on_stop: Callable[[], None] | None = None) -> threading.Event:
-    """An event that SIGTERM or SIGINT sets (then calls on_stop), so a shell ends its loop and exits 0."""
-    stop = threading.Event()
+class StopFlag(threading.Event):
+    """Set by SIGTERM or SIGINT. Within `at_once()` the signal also ends the process there (exit 0)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.urgent = 0  # > 0 inside at_once(): the handler raises instead of only setting the flag
+
+    @contextlib.contextmanager
+    def at_once(self, log: logging.Logger | None = None) -> Iterator[None]:
+        """A stretch (a long warm-up, say) that a stop request ends at once with exit 0, not after it."""
+        if self.is_set():
+            raise SystemExit(0)
+        self.urgent += 1
+        try:
+            yield
+        except _StopNow:
+            if log is not None:
+                log.info("stopped by a signal while warming up: bye")
+            raise SystemExit(0) from None
+        finally:
+            self.urgent -= 1
+
+
+class _StopNow(BaseException):
+    """Raised by the signal handler inside StopFlag.at_once()."""
+
+
+def stop_on_signals(on_stop: Callable[[], None] | None = None) -> StopFlag:
+    """A flag that SIGTERM or SIGINT sets (then calls on_stop), so a shell ends its loop and exits 0."""
+    stop = StopFlag()
 
     def handler(_sig: int, _frame: object) -> None:
         stop.set()
         if on_stop is not None:
             on_stop()
+        if stop.urgent:
+            raise _StopNow
 
     sigs = (signal.SIGTERM, signal.SIGINT)
     for sig in sigs:

@@ -4,8 +4,11 @@ Lockstep: tick k+1 is published when every live agent has reported for tick k an
 has acknowledged it, or when the deadline passes (reported as missed). Realtime: ticks follow the
 wall clock (optionally sped up); late agents are reported, not waited for. The same code runs both.
 Before tick 0 it waits for the ground station, the recorder (--wait-recorder) and every UAV that starts
-at t = 0. SIGTERM ends the run early: a final tick at the current time, the files, exit 0. Wall-clock
-(Unix) times of each event, its detection and its reconfiguration go to ``events_wall_clock``.
+at t = 0, each until it is up, its process is known to have ended (its token came and went, or the
+launcher's ``uav_exited`` event), or START_WAIT_S has passed; a UAV not up then is lost at its start
+(an unscheduled ``uav_lost`` event, as one whose token goes during the run). SIGTERM ends the run
+early: a final tick at the current time, the files, exit 0. Wall-clock (Unix) times of each event,
+its detection and its reconfiguration go to ``events_wall_clock``.
 """
 
 from __future__ import annotations
@@ -46,6 +49,8 @@ class WorldShell:
         self.reports: dict[int, dict[int, UavReport]] = {}
         self.acks: set[int] = set()
         self.alive: set[int] = set()
+        self.seen: set[int] = set()  # UAVs whose token has appeared at some time
+        self.exited: set[int] = set()  # UAVs whose process the launcher saw end (uav_exited events)
         self.gs_alive = False
         self.wait_recorder = bool(getattr(args, "wait_recorder", False))
         self.recorder_alive = False
@@ -98,6 +103,10 @@ class WorldShell:
 
     def _on_event(self, ev: Event, _key: str) -> None:
         with self.cv:
+            if ev.kind == "uav_exited":
+                self.exited.add(ev.uav)
+                self.cv.notify_all()
+                return
             matched = False
             for e, wall in zip(self.events, self.events_wall, strict=True):
                 if e["uav"] == ev.uav and e["detected_t"] is None and ev.kind == f"{e['kind']}_detected":
@@ -113,6 +122,8 @@ class WorldShell:
             return
         with self.cv:
             (self.alive.add if alive else self.alive.discard)(uav)
+            if alive:
+                self.seen.add(uav)
             self.cv.notify_all()
 
     def _on_gs_alive(self, _key: str, alive: bool) -> None:
@@ -124,6 +135,10 @@ class WorldShell:
         with self.cv:
             self.recorder_alive = alive
             self.cv.notify_all()
+
+    def _gone(self) -> set[int]:
+        """UAVs known to be dead (call under the lock): their process ended, or their token came and went."""
+        return self.exited | (self.seen - self.alive)
 
     def _notify(self) -> None:
         """Wake every wait (after a stop request)."""
@@ -141,8 +156,10 @@ class WorldShell:
             self.cv.wait_for(lambda: self.stop.is_set() or pred(), timeout=timeout_s)
             return bool(pred())
 
-    def _new_event(self, kind: str, uav: int, t_s: float) -> None:
-        ev: dict[str, Any] = {"kind": kind, "uav": uav, "t": t_s, "detected_t": None, "reconfigured_t": None}
+    def _new_event(self, kind: str, uav: int, t_s: float, scheduled: bool = True) -> None:
+        """Record an event (scheduled: the scenario's, or a UAV lost without a schedule) and publish it."""
+        ev: dict[str, Any] = {"kind": kind, "uav": uav, "t": t_s, "scheduled": scheduled}
+        ev |= {"detected_t": None, "reconfigured_t": None}
         wall: dict[str, Any] = {"kind": kind, "uav": uav, "t": t_s, "noticed_unix_s": time.time()}
         wall |= {"detected_unix_s": None, "reconfigured_unix_s": None}
         with self.cv:
@@ -172,13 +189,15 @@ class WorldShell:
         want = sim.candidates(t_s)
         new = [u for u in want if u not in sim.joined]
         if new and self.mode == "lockstep":
-            self._wait(lambda: set(new) <= self.alive, START_WAIT_S)
+            self._wait(lambda: set(new) <= self.alive | self._gone(), START_WAIT_S)
         with self.cv:
-            alive = set(self.alive)
+            alive, gone = set(self.alive), self._gone()
         for u in want:
-            if u in sim.joined and u not in alive:  # gone without a schedule: killed or frozen
+            # gone without a schedule: killed or frozen; or it never came (lockstep waited for it)
+            never = u not in sim.joined and (u in gone or (self.mode == "lockstep" and u not in alive))
+            if never or (u in sim.joined and u not in alive):
                 sim.mark_lost(u, t_s)
-                self._new_event("uav_lost", u, t_s)
+                self._new_event("uav_lost", u, t_s, scheduled=False)
         live = [u for u in sim.candidates(t_s) if u in alive]
         for u in live:
             if u not in sim.joined:
@@ -196,10 +215,16 @@ class WorldShell:
         if self.wait_recorder and not self._wait(lambda: self.recorder_alive, START_WAIT_S):
             self.log.warning("no recorder after %.0f s: ticking without it", START_WAIT_S)
         first = {u.id for u in self.scn.uavs if u.start_t_s <= 0}
-        if not self._wait(lambda: first <= self.alive, START_WAIT_S):
-            self.log.warning(
-                "UAVs %s not up after %.0f s: ticking without them", sorted(first - self.alive), START_WAIT_S
-            )
+        self._wait(lambda: first <= self.alive | self._gone(), START_WAIT_S)
+        with self.cv:
+            missing, gone = sorted(first - self.alive), self._gone()
+        for u in missing:
+            if self.stop.is_set() and u not in gone:  # stopped before it came up: not a loss
+                continue
+            why = "its process ended" if u in gone else f"not up after {START_WAIT_S:.0f} s"
+            self.log.warning("UAV %d is lost before tick 0 (%s): ticking without it", u, why)
+            self.sim.mark_lost(u, 0.0)
+            self._new_event("uav_lost", u, 0.0, scheduled=False)
         wall0 = time.monotonic()
         k = 0
         for k in range(n_ticks + 1):
@@ -221,8 +246,12 @@ class WorldShell:
             if final:
                 break
             if self.mode == "lockstep":
+                # a UAV or a ground station that is gone is not waited for
                 done = self._wait(
-                    lambda live=live, k=k: set(live) <= set(self.reports.get(k, {})) and k in self.acks,
+                    lambda live=live, k=k: (
+                        set(live) - self._gone() <= set(self.reports.get(k, {}))
+                        and (k in self.acks or not self.gs_alive)
+                    ),
                     self.scn.clock.lockstep_deadline_s,
                 )
                 if not done and not self.stop.is_set():
