@@ -38,7 +38,7 @@ from uavrelay.bus import Bus, BusConfig
 from uavrelay.figures import make_figures
 from uavrelay.messages import Event, Tick
 from uavrelay.scenario import Scenario, load_scenario
-from uavrelay.stopping import SignalStop, Stopped
+from uavrelay.stopping import SignalStop, Stopped, how
 
 JOIN_LEAD_S = 3.0  # start a joining agent this much simulated time early (it needs a moment to boot)
 READY_TIMEOUT_S = 60.0
@@ -152,16 +152,6 @@ def start_router(launch: Launch) -> None:
     raise RuntimeError(f"the router did not start (see {logs / 'router.log'})")
 
 
-def how(code: int) -> str:
-    """An exit status in words: 'SIGKILL' for -9, 'exit 1' for 1."""
-    if code < 0:
-        try:
-            return signal.Signals(-code).name
-        except ValueError:
-            return f"signal {-code}"
-    return f"exit {code}"
-
-
 @dataclass
 class Watch:
     """What the launcher knows of a run while it goes on."""
@@ -192,12 +182,16 @@ def judge(launch: Launch, w: Watch, quiet: bool, running: bool = True) -> None:
         if p.uav is None:
             w.failed.append(what)
             print(f"{what} died: the run goes on without it", file=sys.stderr, flush=True)
-        elif not p.killed_on_purpose and running:
+        elif p.killed_on_purpose:
+            continue
+        elif running:
             if p.uav not in w.lost:
                 w.exited[p.uav] = how(code)
+            t = f"t={w.t_s:.0f} s" if w.t_s >= 0 else "before tick 0"
             if not quiet:
-                t = f"t={w.t_s:.0f} s" if w.t_s >= 0 else "before tick 0"
                 print(f"  {what} ended {t}: UAV {p.uav} is lost, the run goes on", flush=True)
+        elif code != 0 and not quiet:
+            print(f"  {what} ended after the world", flush=True)
 
 
 def tell_world(launch: Launch, bus: Bus, w: Watch) -> None:

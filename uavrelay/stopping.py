@@ -82,3 +82,13 @@ class SignalStop:
         finally:
             self.hold -= 1
         self._raise_if_due()
+
+
+def how(code: int) -> str:
+    """An exit status in words: 'SIGKILL' for -9, 'exit 1' for 1."""
+    if code < 0:
+        try:
+            return signal.Signals(-code).name
+        except ValueError:
+            return f"signal {-code}"
+    return f"exit {code}"

@@ -194,7 +194,8 @@ class WorldShell:
             alive, gone = set(self.alive), self._gone()
         for u in want:
             # gone without a schedule: killed or frozen; or it never came (lockstep waited for it)
-            never = u not in sim.joined and (u in gone or (self.mode == "lockstep" and u not in alive))
+            waited = self.mode == "lockstep" and not self.stop.is_set()
+            never = u not in sim.joined and (u in gone or (waited and u not in alive))
             if never or (u in sim.joined and u not in alive):
                 sim.mark_lost(u, t_s)
                 self._new_event("uav_lost", u, t_s, scheduled=False)
