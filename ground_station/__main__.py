@@ -45,7 +45,6 @@ def main(argv: list[str] | None = None) -> int:
     scn = load_or_exit(args.scenario, "ground_station")
     with stop.at_once(log):  # the warm-up (the chain planner's layout search) ends on SIGTERM too
         world = build_world(scn)
-        log.info("warming up")
         gs = GroundStation(scn, world.model)
     cfg = bus_config(args)
     bus = Bus(cfg)
@@ -76,6 +75,10 @@ def main(argv: list[str] | None = None) -> int:
         log.info("planner warming up")
         while warm.is_alive() and not stop.is_set():
             warm.join(0.1)
+        if stop.is_set():  # before its token: the world never counted on it
+            log.info("stopped by a signal while warming up: bye")
+            bus.close()
+            return 0
     if not stop.is_set():
         bus.token(keys.gs_alive(cfg.run))
         log.info("up (topology version %d, planner %s)", gs.version, "warm" if gs.planner_ready else "cold")

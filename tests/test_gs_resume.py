@@ -141,6 +141,6 @@ def test_sigterm_during_the_first_warm_up_ends_the_ground_station(tmp_path: Path
         assert code == 0, log.read_text()
         print(f"ground station: exit {code} {time.monotonic() - t_term:.2f} s after SIGTERM", file=sys.stderr)
         text = log.read_text()
-        assert "stopped by a signal" in text and "up (" not in text  # no token: the world would tick
+        assert "stopped by a signal while warming up" in text and "up (" not in text  # no token
     finally:
         stop_all(la)

@@ -10,17 +10,15 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
-from system_util import ROOT, CliRun, running
+from system_util import CliRun
 from test_recording import sim_times
 
 from uavrelay.messages import Event, Tick, TopologyMsg
-from uavrelay.tools.launcher import STOP_WAIT_S, free_port
+from uavrelay.tools.launcher import STOP_WAIT_S
 
 pytestmark = pytest.mark.slow
 START_S = 240.0  # wall seconds the processes may take to start (terrain, the ground station's warm-up)
@@ -129,23 +127,3 @@ def test_a_stop_signal_to_the_launcher_stops_every_child_and_leaves_whole_files(
         assert 3.0 <= s["duration_s"] < 300.0
         times, _ = sim_times(out / "recording.rrd")  # readable to the end: closed with its footer
         assert max(times["world/targets"]) == s["duration_s"]
-
-
-def test_the_ground_station_stops_on_sigterm_while_warming_up(tmp_path: Path) -> None:
-    log = tmp_path / "gs.log"
-    scn = ROOT / "scenarios" / "paper_scenario1.toml"
-    cmd = [sys.executable, "-m", "ground_station", "--scenario", str(scn)]
-    cmd += ["--connect", f"tcp/127.0.0.1:{free_port()}", "--run", "warm"]  # no router: it is not needed yet
-    with log.open("wb") as fh:
-        p = subprocess.Popen(cmd, stdout=fh, stderr=subprocess.STDOUT, cwd=ROOT, start_new_session=True)
-    try:
-        wait_for_line(log, "warming up", 120.0)
-        p.send_signal(signal.SIGTERM)
-        assert p.wait(timeout=60.0) == 0
-    finally:
-        if running(p.pid):
-            p.kill()
-            p.wait()
-    text = log.read_text()
-    assert "stopped by a signal while warming up" in text
-    assert "up (topology" not in text  # it did not finish the warm-up first
