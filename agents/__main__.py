@@ -221,8 +221,9 @@ def main(argv: list[str] | None = None) -> int:
     bus.token(keys.alive(cfg.run, args.uav))
     log.info("up")
     prev: MpcResult | None = None
+    skipped: list[int] = []  # stale ticks dropped after falling behind (realtime under load)
     try:
-        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S, stop):
+        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S, stop, skipped.append):
             if args.uav not in tick.live:
                 continue
             own = tick.state_of(args.uav)
@@ -262,6 +263,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         bus.close()
+    if skipped:
+        log.warning("fell behind the clock: %d stale ticks skipped", sum(skipped))
     log.info("stopped by a signal: bye" if stop.is_set() else "final tick: bye")
     return 0
 

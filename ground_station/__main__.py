@@ -83,8 +83,9 @@ def main(argv: list[str] | None = None) -> int:
         bus.token(keys.gs_alive(cfg.run))
         log.info("up (topology version %d, planner %s)", gs.version, "warm" if gs.planner_ready else "cold")
     ready = gs.planner_ready
+    skipped: list[int] = []  # stale ticks dropped after falling behind (realtime under load)
     try:
-        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S, stop):
+        for tick in iter_ticks(ticks, IDLE_TIMEOUT_S, stop, skipped.append):
             if not ready and not warm.is_alive():
                 if not gs.planner_ready:  # the thread raised (its traceback is in the log)
                     log.error("the planner's warm-up failed: giving up")
@@ -113,6 +114,8 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         bus.close()
+    if skipped:
+        log.warning("fell behind the clock: %d stale ticks skipped", sum(skipped))
     log.info("stopped by a signal: bye" if stop.is_set() else "final tick: bye")
     return 0
 

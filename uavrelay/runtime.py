@@ -118,10 +118,20 @@ def stop_on_signals(on_stop: Callable[[], None] | None = None) -> StopFlag:
 
 
 def iter_ticks(
-    ticks: queue.Queue[Tick], timeout_s: float, stop: threading.Event | None = None
+    ticks: queue.Queue[Tick],
+    timeout_s: float,
+    stop: threading.Event | None = None,
+    on_skip: Callable[[int], None] | None = None,
 ) -> Iterator[Tick]:
-    """The world's ticks from a queue until the final one or `stop`; TimeoutError after timeout_s idle."""
+    """The world's ticks from a queue until the final one or `stop`; TimeoutError after timeout_s idle.
+
+    A process that fell behind (ticks queued while it worked) goes on from the newest tick: the
+    older ones are dropped and counted through on_skip(n), so it never works through a backlog of
+    stale ticks (realtime under load). In lockstep the world sends a tick only once every process
+    answered the last, so nothing is ever skipped there.
+    """
     last = time.monotonic()
+    last_k = -1
     while stop is None or not stop.is_set():
         try:
             tick = ticks.get(timeout=timeout_s if stop is None else 0.1)
@@ -129,7 +139,20 @@ def iter_ticks(
             if time.monotonic() - last >= timeout_s:
                 raise TimeoutError(f"no tick for {timeout_s:.0f} s") from None
             continue
-        last = time.monotonic()
+        if tick.k <= last_k and not tick.final:  # older than one already handled: late, dropped
+            continue
+        skipped = 0
+        while not tick.final:
+            try:
+                newer = ticks.get_nowait()
+            except queue.Empty:
+                break
+            if newer.k > tick.k or newer.final:
+                skipped += 1
+                tick = newer
+        if skipped and on_skip is not None:
+            on_skip(skipped)
+        last, last_k = time.monotonic(), tick.k
         if tick.final:
             return
         yield tick
