@@ -18,13 +18,14 @@ from agents.problem import LinkGoal, UavState, mpc_settings
 from agents.standby import Hop, standby_hop
 from splat.pathloss import PathLossModel
 from uavrelay import keys
-from uavrelay.bus import Bus, add_bus_flags, bus_config
+from uavrelay.bus import add_bus_flags, bus_config
 from uavrelay.messages import Tick, TopologyMsg, UavReport
 from uavrelay.runtime import (
     add_scenario_flag,
     build_world,
     iter_ticks,
     load_or_exit,
+    open_bus,
     setup_logging,
     stop_on_signals,
 )
@@ -186,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             clock=time.perf_counter,
         )
     cfg = bus_config(args)
-    bus = Bus(cfg)
+    bus = open_bus(cfg, "agents")
     ticks: queue.Queue[Tick] = queue.Queue()
     latest: dict[str, TopologyMsg] = {}  # "t": the newest topology received (what the store serves)
     pending: dict[int, TopologyMsg] = {}  # version → topology not yet superseded

@@ -20,13 +20,14 @@ import numpy as np
 
 from ground_station.service import GroundStation
 from uavrelay import keys
-from uavrelay.bus import Bus, add_bus_flags, bus_config
+from uavrelay.bus import add_bus_flags, bus_config
 from uavrelay.messages import Event, GsAck, MessageError, Tick, TopologyMsg, decode
 from uavrelay.runtime import (
     add_scenario_flag,
     build_world,
     iter_ticks,
     load_or_exit,
+    open_bus,
     setup_logging,
     stop_on_signals,
 )
@@ -47,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         world = build_world(scn)
         gs = GroundStation(scn, world.model)
     cfg = bus_config(args)
-    bus = Bus(cfg)
+    bus = open_bus(cfg, "ground_station")
     ticks: queue.Queue[Tick] = queue.Queue()
     gone: set[int] = set()
     lock = threading.Lock()

@@ -73,12 +73,22 @@ def open_router(endpoint: str, lease_ms: int = 1000) -> zenoh.Session:
     return zenoh.open(_config("router", lease_ms, listen=[endpoint]))
 
 
+class BusError(RuntimeError):
+    """The bus could not be opened: the router is unreachable, or it refused this client."""
+
+
 class Bus:
     """A process's session with typed publish/subscribe and liveliness helpers."""
 
     def __init__(self, cfg: BusConfig) -> None:
         self.cfg = cfg
-        self.session = zenoh.open(_config(cfg.mode, cfg.lease_ms, connect=[cfg.endpoint]))
+        try:
+            self.session = zenoh.open(_config(cfg.mode, cfg.lease_ms, connect=[cfg.endpoint]))
+        except zenoh.ZError as exc:
+            raise BusError(
+                f"cannot open the bus at {cfg.endpoint}: the Zenoh router there is unreachable (not "
+                f"started, wrong address or port) or it refused this client ({str(exc).split(' at ')[0]})"
+            ) from None
         self.drops = DropCounter()
         self._keep: list[Any] = []
         self._lock = threading.Lock()

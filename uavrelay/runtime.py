@@ -21,6 +21,7 @@ from splat.geo import EnuFrame
 from splat.pathloss import ItmModel
 from splat.synthetic import synthetic_terrain
 from splat.terrain import SiteTerrain
+from uavrelay.bus import Bus, BusConfig, BusError
 from uavrelay.messages import Tick
 from uavrelay.scenario import Scenario, load_scenario
 
@@ -57,6 +58,15 @@ def load_or_exit(path: Path, prog: str) -> Scenario:
     try:
         return load_scenario(path)
     except ValueError as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        raise SystemExit(2) from None
+
+
+def open_bus(cfg: BusConfig, prog: str) -> Bus:
+    """The process's bus; on a router it cannot reach, one line on stderr and exit status 2."""
+    try:
+        return Bus(cfg)
+    except BusError as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         raise SystemExit(2) from None
 

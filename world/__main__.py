@@ -22,9 +22,16 @@ from pathlib import Path
 from typing import Any
 
 from uavrelay import keys
-from uavrelay.bus import Bus, add_bus_flags, bus_config
+from uavrelay.bus import add_bus_flags, bus_config
 from uavrelay.messages import Event, GsAck, TopologyMsg, UavReport
-from uavrelay.runtime import add_scenario_flag, build_world, load_or_exit, setup_logging, stop_on_signals
+from uavrelay.runtime import (
+    add_scenario_flag,
+    build_world,
+    load_or_exit,
+    open_bus,
+    setup_logging,
+    stop_on_signals,
+)
 from world.sim import WorldSim
 
 TOPOLOGY_WAIT_S = 2.0  # how long a tick waits for the acknowledged topology's message
@@ -45,7 +52,7 @@ class WorldShell:
         self.out = args.out
         self.sim = WorldSim(self.scn, build_world(self.scn))
         self.cfg = bus_config(args)
-        self.bus = Bus(self.cfg)
+        self.bus = open_bus(self.cfg, "world")
         self.reports: dict[int, dict[int, UavReport]] = {}
         self.acks: set[int] = set()
         self.alive: set[int] = set()

@@ -24,10 +24,10 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from uavrelay import keys
-from uavrelay.bus import Bus, add_bus_flags, bus_config
+from uavrelay.bus import add_bus_flags, bus_config
 from uavrelay.limits import link_name
 from uavrelay.messages import Event, Message, Tick, TopologyMsg, UavReport
-from uavrelay.runtime import World, build_world, load_or_exit, setup_logging
+from uavrelay.runtime import World, build_world, load_or_exit, open_bus, setup_logging
 from uavrelay.scenario import Scenario
 from uavrelay.tools.scene import height_colours, scene_extent, terrain_grid
 
@@ -328,7 +328,7 @@ def main(argv: list[str] | None = None) -> int:
     recorder = Recorder(scn, build_world(scn), rec)
     recorder.stop = bool(stopping)
     recorder.log_static()
-    bus = Bus(cfg)
+    bus = open_bus(cfg, "recorder")
     run = cfg.run
     bus.subscribe(keys.tick(run), Tick, lambda m, _k: recorder.put("tick", m))
     bus.subscribe(keys.states(run), UavReport, lambda m, _k: recorder.put("report", m))
