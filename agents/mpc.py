@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.planes import Plane, box_samples, fit_plane, terrain_plane, unit_samples
+from agents.planes import Plane, box_samples, fit_plane, fit_plane_pair, terrain_plane, unit_samples
 from agents.problem import LinkGoal, MpcSettings, UavState
 from agents.qp import QpLayout, SubproblemQP
 from splat.pathloss import PathLossModel
@@ -149,15 +149,16 @@ class MpcPlanner:
         planes: list[tuple[Plane, Plane | None]] = []
         warm: dict[str, FloatArray] = {"terrain": terrain.gradient}
         for g, loss in zip(goals, losses, strict=True):
-            up = fit_plane(pts, loss, upper=True, warm=self._warm.get(g.name))
+            low: Plane | None = None
+            if g.kind == "uav" and s.min_loss_plane == "lower":  # both planes from one hull
+                up, low = fit_plane_pair(
+                    pts, loss, warm_upper=self._warm.get(g.name), warm_lower=self._warm.get(g.name + "_lo")
+                )
+                warm[g.name + "_lo"] = low.gradient
+            else:
+                up = fit_plane(pts, loss, upper=True, warm=self._warm.get(g.name))
+                low = up if g.kind == "uav" else None
             warm[g.name] = up.gradient
-            low = None
-            if g.kind == "uav":
-                if s.min_loss_plane == "lower":
-                    low = fit_plane(pts, loss, upper=False, warm=self._warm.get(g.name + "_lo"))
-                    warm[g.name + "_lo"] = low.gradient
-                else:
-                    low = up
             planes.append((up, low))
         self._warm = warm  # the next tick's LPs start from these gradients
         t3 = self._tick()

@@ -46,18 +46,24 @@ class Plane:
         return np.asarray(p, dtype=np.float64) @ self.coef[:-1] + self.coef[-1]
 
 
-def _hull_plane(a_pts: FloatArray, y: FloatArray) -> FloatArray | None:
-    """The LP's optimum by geometry: the facet of the upper convex hull of (p − centre, y) above the centre.
-
-    The upper hull is the lower envelope of its facets' planes, so the LP's optimal plane is the
-    upper facet lowest at the centre (Qhull, in C). None for degenerate samples (flat, too few).
-    """
+def _hull_equations(a_pts: FloatArray, y: FloatArray) -> FloatArray | None:
+    """Facet equations n·(p, y) + off = 0 (outward n) of the hull of (p − centre, y); None if degenerate."""
     d = a_pts.shape[1]
     if a_pts.shape[0] < d + 2 or d > 3:  # hulls in more than 4 dimensions cost more than the LP
         return None
     try:
-        eq = ConvexHull(np.column_stack([a_pts, y])).equations  # n·(p, y) + off = 0, outward n
+        return np.asarray(ConvexHull(np.column_stack([a_pts, y])).equations)
     except QhullError:
+        return None
+
+
+def _facet_above_centre(eq: FloatArray | None, d: int) -> FloatArray | None:
+    """The LP's optimum by geometry: the upper hull facet lowest at the centre, as [gradient, value].
+
+    The upper hull is the lower envelope of its facets' planes, so the LP's optimal plane is the
+    upper facet lowest at the centre. None when there is no upper facet (or no hull).
+    """
+    if eq is None:
         return None
     up = eq[eq[:, d] > 1e-9]
     if up.shape[0] == 0:
@@ -67,26 +73,43 @@ def _hull_plane(a_pts: FloatArray, y: FloatArray) -> FloatArray | None:
     return np.append(-up[k, :d] / up[k, d], at_centre[k])
 
 
-def fit_plane(
-    points: FloatArray, values: FloatArray, *, upper: bool = True, warm: FloatArray | None = None
-) -> Plane:
-    """The plane above (upper) or below (lower) all samples, extreme at their centre; points (n, d).
+def _mirrored(eq: FloatArray | None, d: int) -> FloatArray | None:
+    """The hull equations of (p, −y) from those of (p, y): the same facets with the y normal negated."""
+    if eq is None:
+        return None
+    out = eq.copy()
+    out[:, d] = -out[:, d]
+    return out
 
-    Solved as the hull facet above the centre (fast path) and checked against every sample; when the
-    samples are degenerate or the check fails, by the LP (active set from a level or warm start).
-    """
-    pts = np.asarray(points, dtype=np.float64)
+
+def _hull_plane(a_pts: FloatArray, y: FloatArray) -> FloatArray | None:
+    """The upper plane of (p − centre, y) from the samples' convex hull (Qhull, in C); None if degenerate."""
+    return _facet_above_centre(_hull_equations(a_pts, y), a_pts.shape[1])
+
+
+def _checked(pts: FloatArray, values: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Samples as float arrays, checked: points (n, d), values (n,), all finite."""
+    pts = np.asarray(pts, dtype=np.float64)
     y = np.asarray(values, dtype=np.float64)
     if pts.ndim != 2 or y.shape != (pts.shape[0],) or pts.shape[0] < 1:
         raise ValueError(f"fit_plane: points {pts.shape} and values {y.shape} do not match")
     if not (np.all(np.isfinite(pts)) and np.all(np.isfinite(y))):
         raise ValueError("fit_plane: samples must be finite")
-    n, d = pts.shape
-    centre = pts.mean(axis=0)
-    a = np.column_stack([pts - centre, np.ones(n)])
+    return pts, y
+
+
+def _fit(
+    a: FloatArray,
+    centre: FloatArray,
+    y: FloatArray,
+    upper: bool,
+    g: FloatArray | None,
+    warm: FloatArray | None,
+) -> Plane:
+    """The plane from a hull candidate g (centred [gradient, value]), checked, else by the exact LP."""
+    n, d = a.shape[0], a.shape[1] - 1
     sign = 1.0 if upper else -1.0
     ys = sign * y  # a lower plane of y is minus the upper plane of −y
-    g = _hull_plane(a[:, :d], ys)
     if g is None or (a @ g - ys).min() < -1e-7 * (1.0 + np.abs(ys).max()):
         c = np.zeros(d + 1)
         c[-1] = 1.0
@@ -97,6 +120,44 @@ def fit_plane(
     g = sign * g
     coef = np.append(g[:-1], g[-1] - g[:-1] @ centre)
     return Plane(coef=coef, upper=upper, n_samples=n, max_gap=float(gap.max()), mean_gap=float(gap.mean()))
+
+
+def fit_plane(
+    points: FloatArray, values: FloatArray, *, upper: bool = True, warm: FloatArray | None = None
+) -> Plane:
+    """The plane above (upper) or below (lower) all samples, extreme at their centre; points (n, d).
+
+    Solved as the hull facet above the centre (fast path) and checked against every sample; when the
+    samples are degenerate or the check fails, by the LP (active set from a level or warm start).
+    """
+    pts, y = _checked(points, values)
+    centre = pts.mean(axis=0)
+    a = np.column_stack([pts - centre, np.ones(pts.shape[0])])
+    g = _hull_plane(a[:, :-1], y if upper else -y)
+    return _fit(a, centre, y, upper, g, warm)
+
+
+def fit_plane_pair(
+    points: FloatArray,
+    values: FloatArray,
+    *,
+    warm_upper: FloatArray | None = None,
+    warm_lower: FloatArray | None = None,
+) -> tuple[Plane, Plane]:
+    """``fit_plane(upper=True)`` and ``fit_plane(upper=False)`` of the same samples from one hull.
+
+    The convex hull of (p, y) holds both the upper facets (the upper plane's candidates) and the
+    lower ones (the upper facets of (p, −y), its mirror image), so one Qhull call serves both fits;
+    each candidate is checked against every sample and falls back to the LP exactly as fit_plane.
+    """
+    pts, y = _checked(points, values)
+    d = pts.shape[1]
+    centre = pts.mean(axis=0)
+    a = np.column_stack([pts - centre, np.ones(pts.shape[0])])
+    eq = _hull_equations(a[:, :d], y)
+    up = _fit(a, centre, y, True, _facet_above_centre(eq, d), warm_upper)
+    low = _fit(a, centre, y, False, _facet_above_centre(_mirrored(eq, d), d), warm_lower)
+    return up, low
 
 
 def halton(n: int, dims: int) -> FloatArray:
