@@ -30,6 +30,7 @@ class Plane:
     n_samples: int
     max_gap: float
     mean_gap: float
+    method: str = "hull"  # how it was fitted: "hull", "lp" (active set), "highs" or "level" (terrain skip)
 
     @property
     def gradient(self) -> FloatArray:
@@ -110,16 +111,25 @@ def _fit(
     n, d = a.shape[0], a.shape[1] - 1
     sign = 1.0 if upper else -1.0
     ys = sign * y  # a lower plane of y is minus the upper plane of −y
+    method = "hull"
     if g is None or (a @ g - ys).min() < -1e-7 * (1.0 + np.abs(ys).max()):
         c = np.zeros(d + 1)
         c[-1] = 1.0
         grad0 = np.zeros(d) if warm is None else sign * np.asarray(warm, dtype=np.float64)
         x0 = np.append(grad0, float(np.max(ys - a[:, :d] @ grad0)))  # feasible: lifted to the highest sample
-        g = solve_lp_ge(c, a, ys, x0).x
+        sol = solve_lp_ge(c, a, ys, x0)
+        g, method = sol.x, "highs" if sol.iterations < 0 else "lp"
     gap = np.maximum(a @ g - ys, 0.0)
     g = sign * g
     coef = np.append(g[:-1], g[-1] - g[:-1] @ centre)
-    return Plane(coef=coef, upper=upper, n_samples=n, max_gap=float(gap.max()), mean_gap=float(gap.mean()))
+    return Plane(
+        coef=coef,
+        upper=upper,
+        n_samples=n,
+        max_gap=float(gap.max()),
+        mean_gap=float(gap.mean()),
+        method=method,
+    )
 
 
 def fit_plane(
@@ -236,6 +246,11 @@ def terrain_plane(
         coef = np.array([0.0, 0.0, float(h.max())])
         gap = h.max() - h
         return Plane(
-            coef=coef, upper=True, n_samples=h.size, max_gap=float(gap.max()), mean_gap=float(gap.mean())
+            coef=coef,
+            upper=True,
+            n_samples=h.size,
+            max_gap=float(gap.max()),
+            mean_gap=float(gap.mean()),
+            method="level",
         )
     return fit_plane(xy, h, upper=True, warm=warm)

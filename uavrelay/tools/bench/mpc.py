@@ -1,11 +1,15 @@
 """`uavrelay bench mpc`: one UAV's MPC step (N = 10, three links) in a closed loop of paper scenario 1.
 
-Split into sampling, path loss, LPs and QP; and P_0 against the sum of the P_i (design.md §10).
+Split into sampling, path loss, LPs and QP; and P_0 against the sum of the P_i (design.md §10). The
+limits are paper scenario 1's, with its speed set (``Scenario.to_uav_limits``). Then recorded link
+states (agents.step_record) of the paper's scenarios and of the corpus, replayed on one agent alone:
+``replay/<source>/…`` rows (source ``paper``, ``corpus`` and each scenario), see mpc_replay.
 """
 
 from __future__ import annotations
 
 import time
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -20,15 +24,19 @@ from splat.pathloss import ItmModel
 from splat.synthetic import DEFAULT_ORIGIN, synthetic_terrain
 from splat.terrain import SiteTerrain
 from uavrelay.limits import Airspace, UavLimits
+from uavrelay.scenario import load_scenario
+from uavrelay.tools.bench import mpc_replay
 from uavrelay.tools.bench.common import summary
 
+
 # Paper scenario 1 (design.md §9), with a topology in which UAVs 3 and 4 keep three links each.
-LIMITS = {
-    1: UavLimits(20.4, 14.4),
-    2: UavLimits(20.4, 14.4),
-    3: UavLimits(26.9, 19.1),
-    4: UavLimits(26.9, 19.1),
-}
+@cache
+def paper_limits() -> dict[int, UavLimits]:
+    """UAVs 1–4's limits in paper scenario 1, with the scenario's speed set."""
+    scn = load_scenario(mpc_replay.SCENARIOS / "paper_scenario1.toml")
+    return {u: scn.to_uav_limits(u) for u in (1, 2, 3, 4)}
+
+
 START = {
     1: (5500.0, 1500.0, 300.0),
     2: (5750.0, 1500.0, 300.0),
@@ -47,6 +55,7 @@ def targets(t_s: float) -> list[np.ndarray]:
 
 def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
     """Closed-loop step timings of the three-link UAVs, and P_0 vs Σ P_i on states of that loop."""
+    LIMITS = paper_limits()
     frame = EnuFrame(*DEFAULT_ORIGIN)
     terrain = synthetic_terrain(frame, 1)
     site = SiteTerrain(terrain, frame)
@@ -98,6 +107,7 @@ def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
     out.append(summary("sum Pi", "ms", "ms", dist_ms, percentiles=True, uavs=len(LIMITS)))
     out.append(summary("P0 vs sum Pi", "cost_gap_pct", "%", gaps, states=len(gaps)))
     out.extend(sample_designs(log, site, model, quick))
+    out.extend(mpc_replay.run(quick))
     del runs
     return out
 
@@ -112,6 +122,7 @@ def sample_designs(log: Any, site: SiteTerrain, model: ItmModel, quick: bool) ->
     (dB; ≥ 0 is conservative), the share of random reachable points where the true loss exceeds the
     upper plane by more than 0.1 dB (the plane is not an upper bound there), and the linearisation time.
     """
+    LIMITS = paper_limits()
     rng = np.random.default_rng(5)
     ticks = range(2, len(log.positions) - 1, 40 if quick else 6)
     out = []
