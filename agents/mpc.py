@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.planes import Plane, box_samples, fit_plane, fit_plane_pair, terrain_plane, unit_samples
+from agents.planes import Plane, TerrainPlanes, box_samples, fit_plane, fit_plane_pair, unit_samples
 from agents.problem import LinkGoal, MpcSettings, UavState
 from agents.qp import QpLayout, SubproblemQP
 from splat.pathloss import PathLossModel
@@ -77,6 +77,15 @@ def reach_box(
     return lo.min(axis=0), hi.max(axis=0)
 
 
+def unique_rows(pts: FloatArray) -> FloatArray:
+    """The distinct rows of pts (n, d), sorted lexicographically: ``np.unique(pts, axis=0)``, faster."""
+    order = np.lexsort(pts.T[::-1])
+    rows = pts[order]
+    keep = np.ones(rows.shape[0], dtype=bool)
+    keep[1:] = np.any(rows[1:] != rows[:-1], axis=1)
+    return rows[keep]
+
+
 def hard_violation(vel: FloatArray, vel_prev: FloatArray, limits: UavLimits, ts_s: float) -> float:
     """Largest excess (m/s) of the velocity (3)–(4) and acceleration (5) limits by a plan (N, 3)."""
     over_v = limits.speed_excess_mps(vel)
@@ -112,6 +121,7 @@ class MpcPlanner:
         self.model = model
         self.clock = clock  # for diagnostics only; None → no timings
         self.unit = unit_samples(settings.samples)
+        self.terrain = TerrainPlanes(site)  # reuses the lattice points while the box's window holds
         self._qp: SubproblemQP | None = None
         self._warm: dict[str, FloatArray] = {}
         self.builds = 0
@@ -139,13 +149,13 @@ class MpcPlanner:
         pts = box_samples(lo, hi, self.unit)
         ground = self.site.height_nearest_enu(pts[:, 0], pts[:, 1])
         pts[:, 2] = np.maximum(pts[:, 2], ground + 1.0)  # no samples underground
-        pts = np.unique(pts, axis=0)  # lifting to the ground can make samples coincide
+        pts = unique_rows(pts)  # lifting to the ground can make samples coincide
         t1 = self._tick()
         losses = self._losses(pts, goals)
         t2 = self._tick()
         # The terrain cannot bind if it stays below the lowest reachable z minus Δh: skip its LP then.
         skip = lo[2] - self.airspace.clearance_m - 1.0
-        terrain = terrain_plane(self.site, lo[:2], hi[:2], warm=self._warm.get("terrain"), skip_below_m=skip)
+        terrain = self.terrain.plane(lo[:2], hi[:2], warm=self._warm.get("terrain"), skip_below_m=skip)
         planes: list[tuple[Plane, Plane | None]] = []
         warm: dict[str, FloatArray] = {"terrain": terrain.gradient}
         for g, loss in zip(goals, losses, strict=True):

@@ -205,12 +205,11 @@ def box_samples(lo: FloatArray, hi: FloatArray, unit: FloatArray) -> FloatArray:
     return lo + unit * (hi - lo)
 
 
-def terrain_samples(site: SiteTerrain, lo_xy: FloatArray, hi_xy: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """The DEM lattice points (ENU xy (n, 2), heights (n,)) of every cell that meets the xy box.
+Window = tuple[int, int, int, int]  # DEM rows r0 … r1 and columns c0 … c1, inclusive
 
-    Bilinear terrain inside the box is bounded by these points' heights, so a plane above them is
-    above the terrain everywhere in the box.
-    """
+
+def lattice_window(site: SiteTerrain, lo_xy: FloatArray, hi_xy: FloatArray) -> Window:
+    """The DEM rows and columns (clipped to the data) of every cell that meets the ENU xy box."""
     frame, t = site.frame, site.terrain
     cx = np.array([lo_xy[0], hi_xy[0], lo_xy[0], hi_xy[0]])
     cy = np.array([lo_xy[1], lo_xy[1], hi_xy[1], hi_xy[1]])
@@ -220,13 +219,79 @@ def terrain_samples(site: SiteTerrain, lo_xy: FloatArray, hi_xy: FloatArray) -> 
     c_lo = int(np.floor((lon.min() - t.lon0_deg) * t.ppd))
     c_hi = int(np.ceil((lon.max() - t.lon0_deg) * t.ppd))
     n_rows, n_cols = t.shape
-    r = np.arange(max(r_lo, 0), min(r_hi, n_rows - 1) + 1)
-    c = np.arange(max(c_lo, 0), min(c_hi, n_cols - 1) + 1)
-    rr, cc = np.meshgrid(r, c, indexing="ij")
+    return max(r_lo, 0), min(r_hi, n_rows - 1), max(c_lo, 0), min(c_hi, n_cols - 1)
+
+
+def window_points(site: SiteTerrain, window: Window) -> tuple[FloatArray, FloatArray]:
+    """The lattice points of a window: ENU xy (n, 2) and heights (n,), rows outer, columns inner."""
+    frame, t = site.frame, site.terrain
+    r0, r1, c0, c1 = window
+    rr, cc = np.meshgrid(np.arange(r0, r1 + 1), np.arange(c0, c1 + 1), indexing="ij")
     lat_pts = t.lat0_deg + rr.ravel() / t.ppd
     lon_pts = t.lon0_deg + cc.ravel() / t.ppd
     x, y = frame.to_enu(lat_pts, lon_pts)
     return np.column_stack([x, y]), np.asarray(t.heights_m[rr.ravel(), cc.ravel()], dtype=np.float64)
+
+
+def terrain_samples(site: SiteTerrain, lo_xy: FloatArray, hi_xy: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The DEM lattice points (ENU xy (n, 2), heights (n,)) of every cell that meets the xy box.
+
+    Bilinear terrain inside the box is bounded by these points' heights, so a plane above them is
+    above the terrain everywhere in the box.
+    """
+    return window_points(site, lattice_window(site, lo_xy, hi_xy))
+
+
+def _level_plane(h: FloatArray) -> Plane:
+    """The level plane at the highest lattice point (above all of them)."""
+    gap = h.max() - h
+    return Plane(
+        coef=np.array([0.0, 0.0, float(h.max())]),
+        upper=True,
+        n_samples=h.size,
+        max_gap=float(gap.max()),
+        mean_gap=float(gap.mean()),
+        method="level",
+    )
+
+
+class TerrainPlanes:
+    """terrain_plane for one UAV tick after tick, reusing the last window's points and hull plane.
+
+    A UAV's reachable box often moves less than a DEM cell in a tick: the window of lattice points
+    under it is then the same, and so are the points, their hull and the plane (the hull's answer
+    depends on the points only; an LP answer, which may depend on the warm start, is not reused).
+    """
+
+    def __init__(self, site: SiteTerrain) -> None:
+        self.site = site
+        self._window: Window | None = None
+        self._points: tuple[FloatArray, FloatArray] = (np.zeros((0, 2)), np.zeros(0))
+        self._fit: Plane | None = None
+        self.reused = 0  # ticks whose window was the previous one's
+
+    def plane(
+        self,
+        lo_xy: FloatArray,
+        hi_xy: FloatArray,
+        warm: FloatArray | None = None,
+        skip_below_m: float | None = None,
+    ) -> Plane:
+        """Eq. 8 over the xy box, as terrain_plane."""
+        window = lattice_window(self.site, lo_xy, hi_xy)
+        if window == self._window:
+            self.reused += 1
+        else:
+            self._window, self._fit = window, None
+            self._points = window_points(self.site, window)
+        xy, h = self._points
+        if skip_below_m is not None and h.max() < skip_below_m:
+            return _level_plane(h)
+        if self._fit is not None:
+            return self._fit
+        fit = fit_plane(xy, h, upper=True, warm=warm)
+        self._fit = fit if fit.method == "hull" else None
+        return fit
 
 
 def terrain_plane(
@@ -241,16 +306,4 @@ def terrain_plane(
     With ``skip_below_m``: if every sample is below it (the terrain cannot bind over the horizon),
     the level plane at the highest sample is returned without an LP; it is an upper bound too.
     """
-    xy, h = terrain_samples(site, lo_xy, hi_xy)
-    if skip_below_m is not None and h.max() < skip_below_m:
-        coef = np.array([0.0, 0.0, float(h.max())])
-        gap = h.max() - h
-        return Plane(
-            coef=coef,
-            upper=True,
-            n_samples=h.size,
-            max_gap=float(gap.max()),
-            mean_gap=float(gap.mean()),
-            method="level",
-        )
-    return fit_plane(xy, h, upper=True, warm=warm)
+    return TerrainPlanes(site).plane(lo_xy, hi_xy, warm, skip_below_m)

@@ -91,6 +91,8 @@ class SubproblemQP:
         self.lx, self.ly, self.lz = self.lift[0::3], self.lift[1::3], self.lift[2::3]
         step = np.eye(3 * n)
         self.v_sum, self.v_diff = step[0::3] + step[1::3], step[0::3] - step[1::3]  # (N, 3N): v_x ± v_y
+        self.v_step = np.eye(self.n_v) - np.eye(self.n_v, k=-3)  # v_k − v_{k−1} rows
+        self._const_rows: dict[str, FloatArray] = {}  # G's blocks that depend on the layout only
         self._setup_cost()
         self._setup_bounds()
         self._solver: piqp.DenseSolver | None = None
@@ -139,35 +141,44 @@ class SubproblemQP:
         hi: list[FloatArray] = []
 
         def add(
-            coef_v: NDArray[np.floating], slack: str | None, sign: float, l: FloatArray, u: FloatArray
+            coef_v: NDArray[np.floating],
+            slack: str | None,
+            sign: float,
+            l: FloatArray,
+            u: FloatArray,
+            const: str | None = None,
         ) -> None:
-            g = np.zeros((coef_v.shape[0], self.n_x))
-            g[:, :nv] = coef_v
-            if slack is not None:
-                g[:, self.slack_index(slack)] = sign
+            g = self._const_rows.get(const) if const is not None else None
+            if g is None:
+                g = np.zeros((coef_v.shape[0], self.n_x))
+                g[:, :nv] = coef_v
+                if slack is not None:
+                    g[:, self.slack_index(slack)] = sign
+                if const is not None:  # rows fixed by the layout: built once
+                    self._const_rows[const] = g
             blocks.append(g)
             lo.append(l)
             hi.append(u)
 
-        diff = np.eye(nv) - np.eye(nv, k=-3)
         first = np.tile(dv, n)
         add(
-            diff,
+            self.v_step,
             None,
             0.0,
             -first + np.concatenate([vel_prev, np.zeros(nv - 3)]),
             first + np.concatenate([vel_prev, np.zeros(nv - 3)]),
+            "accel",
         )
         full = np.full(n, INF)
         if self.limits.octagon:  # the octagon's diagonal faces |v_x ± v_y| ≤ √2 S̄ cos(π/8)
             d = np.full(n, self.limits.v_diag_bar_mps)
-            add(self.v_sum, None, 0.0, -d, d)
-            add(self.v_diff, None, 0.0, -d, d)
-        add(self.lx, "x", -1.0, -full, np.full(n, a.x_max_m - pos[0]))
-        add(self.lx, "x", 1.0, np.full(n, a.x_min_m - pos[0]), full)
-        add(self.ly, "y", -1.0, -full, np.full(n, a.y_max_m - pos[1]))
-        add(self.ly, "y", 1.0, np.full(n, a.y_min_m - pos[1]), full)
-        add(self.lz, "z", -1.0, -full, np.full(n, a.z_max_m - pos[2]))
+            add(self.v_sum, None, 0.0, -d, d, "v_sum")
+            add(self.v_diff, None, 0.0, -d, d, "v_diff")
+        add(self.lx, "x", -1.0, -full, np.full(n, a.x_max_m - pos[0]), "x_max")
+        add(self.lx, "x", 1.0, np.full(n, a.x_min_m - pos[0]), full, "x_min")
+        add(self.ly, "y", -1.0, -full, np.full(n, a.y_max_m - pos[1]), "y_max")
+        add(self.ly, "y", 1.0, np.full(n, a.y_min_m - pos[1]), full, "y_min")
+        add(self.lz, "z", -1.0, -full, np.full(n, a.z_max_m - pos[2]), "z_max")
         ga = terrain.gradient
         ground = terrain(pos[:2]) + a.clearance_m - pos[2]
         add(self.lz - ga[0] * self.lx - ga[1] * self.ly, "z", 1.0, np.full(n, ground), full)
@@ -196,8 +207,8 @@ class SubproblemQP:
             r = self.settings.slot_radius_m
             end = self.lift[-3:]  # p_N − p_0, per axis
             off = np.asarray(slot, dtype=np.float64) - pos
-            add(end, "slot", -1.0, np.full(3, -INF), off + r)
-            add(end, "slot", 1.0, off - r, np.full(3, INF))
+            add(end, "slot", -1.0, np.full(3, -INF), off + r, "slot_hi")
+            add(end, "slot", 1.0, off - r, np.full(3, INF), "slot_lo")
         return np.asfortranarray(np.vstack(blocks)), np.concatenate(lo), np.concatenate(hi)
 
     def solve(self, G: FloatArray, h_l: FloatArray, h_u: FloatArray, *, fresh: bool = False) -> QpSolution:

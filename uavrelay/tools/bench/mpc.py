@@ -28,8 +28,16 @@ from uavrelay.scenario import load_scenario
 from uavrelay.tools.bench import mpc_replay
 from uavrelay.tools.bench.common import summary
 
-
 # Paper scenario 1 (design.md §9), with a topology in which UAVs 3 and 4 keep three links each.
+# The paper's own speed set (square), kept for the closed-loop tests; the bench flies paper_limits().
+LIMITS = {
+    1: UavLimits(20.4, 14.4),
+    2: UavLimits(20.4, 14.4),
+    3: UavLimits(26.9, 19.1),
+    4: UavLimits(26.9, 19.1),
+}
+
+
 @cache
 def paper_limits() -> dict[int, UavLimits]:
     """UAVs 1–4's limits in paper scenario 1, with the scenario's speed set."""
@@ -55,7 +63,7 @@ def targets(t_s: float) -> list[np.ndarray]:
 
 def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
     """Closed-loop step timings of the three-link UAVs, and P_0 vs Σ P_i on states of that loop."""
-    LIMITS = paper_limits()
+    limits = paper_limits()
     frame = EnuFrame(*DEFAULT_ORIGIN)
     terrain = synthetic_terrain(frame, 1)
     site = SiteTerrain(terrain, frame)
@@ -63,7 +71,7 @@ def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
     steps = 20 if quick else 200
     start = {u: np.array(p) for u, p in START.items()}
     log = run_closed_loop(
-        site, model, LIMITS, start, PLAN, LinkLimits(), BASE, targets, steps, clock=time.perf_counter
+        site, model, limits, start, PLAN, LinkLimits(), BASE, targets, steps, clock=time.perf_counter
     )
     tm: dict[str, list[float]] = {k: [] for k in ("total", "sampling", "pathloss", "lp", "qp")}
     for res in log.results[2:]:  # the first steps build the QPs
@@ -87,24 +95,24 @@ def run(runs: int = 5, quick: bool = False) -> list[dict[str, Any]]:
         out.append(summary(f"step/{k}", "ms", "ms", tm[k], percentiles=True))
     # P_0 against the sum of the P_i on the same states (every tenth tick of the loop)
     settings, air = MpcSettings(), Airspace()
-    planners = {u: MpcPlanner(LIMITS[u], air, settings, site, model) for u in LIMITS}
+    planners = {u: MpcPlanner(limits[u], air, settings, site, model) for u in limits}
     pairs = [PairLink(i, j, 85.0, 105.0) for i, j in PLAN.uav_edges]
     p0_ms, dist_ms, gaps = [], [], []
     ticks = range(1, steps, max(1, steps // (4 if quick else 20)))
     for tick in ticks:
         pos, vel = log.positions[tick - 1], log.velocities[tick - 1]
-        states = {u: UavState(pos[u], vel[u]) for u in LIMITS}
-        goals = {u: goals_for(u, PLAN, LinkLimits(), BASE, pos, targets(float(tick))) for u in LIMITS}
+        states = {u: UavState(pos[u], vel[u]) for u in limits}
+        goals = {u: goals_for(u, PLAN, LinkLimits(), BASE, pos, targets(float(tick))) for u in limits}
         t0 = time.perf_counter()
-        dist = sum(planners[u].step(states[u], goals[u]).cost for u in LIMITS)
+        dist = sum(planners[u].step(states[u], goals[u]).cost for u in limits)
         t1 = time.perf_counter()
         central = solve_centralized(planners, states, goals, pairs)
         t2 = time.perf_counter()
         dist_ms.append((t1 - t0) * 1e3)
         p0_ms.append((t2 - t1) * 1e3)
         gaps.append(100.0 * (dist - central.cost) / max(central.cost, 1e-9))
-    out.append(summary("P0", "ms", "ms", p0_ms, percentiles=True, uavs=len(LIMITS), qp_only=False))
-    out.append(summary("sum Pi", "ms", "ms", dist_ms, percentiles=True, uavs=len(LIMITS)))
+    out.append(summary("P0", "ms", "ms", p0_ms, percentiles=True, uavs=len(limits), qp_only=False))
+    out.append(summary("sum Pi", "ms", "ms", dist_ms, percentiles=True, uavs=len(limits)))
     out.append(summary("P0 vs sum Pi", "cost_gap_pct", "%", gaps, states=len(gaps)))
     out.extend(sample_designs(log, site, model, quick))
     out.extend(mpc_replay.run(quick))
@@ -122,13 +130,13 @@ def sample_designs(log: Any, site: SiteTerrain, model: ItmModel, quick: bool) ->
     (dB; ≥ 0 is conservative), the share of random reachable points where the true loss exceeds the
     upper plane by more than 0.1 dB (the plane is not an upper bound there), and the linearisation time.
     """
-    LIMITS = paper_limits()
+    limits = paper_limits()
     rng = np.random.default_rng(5)
     ticks = range(2, len(log.positions) - 1, 40 if quick else 6)
     out = []
     for design in DESIGNS[:2] if quick else DESIGNS:
         planner = {
-            u: MpcPlanner(LIMITS[u], Airspace(), MpcSettings(samples=design), site, model) for u in LIMITS
+            u: MpcPlanner(limits[u], Airspace(), MpcSettings(samples=design), site, model) for u in limits
         }
         excess, unsafe, secs = [], [], []
         for tick in ticks:
@@ -138,7 +146,7 @@ def sample_designs(log: Any, site: SiteTerrain, model: ItmModel, quick: bool) ->
                 t0 = time.perf_counter()
                 _, planes, _ = planner[u].linearise(UavState(pos[u], vel[u]), goals)
                 secs.append((time.perf_counter() - t0) * 1e3)
-                lo, hi = reach_box(pos[u], vel[u], LIMITS[u], 10, 1.0)
+                lo, hi = reach_box(pos[u], vel[u], limits[u], 10, 1.0)
                 probe = np.vstack([log.positions[tick][u], rng.uniform(lo, hi, (30, 3))])
                 for g, (up, _) in zip(goals, planes, strict=True):
                     peer = np.broadcast_to(g.peer_pos_enu_m, probe.shape)

@@ -1,10 +1,11 @@
-"""`uavrelay bench mpc`, recorded link states: steps of the paper's scenarios and of the corpus on one agent alone.
+"""`uavrelay bench mpc`, recorded link states: paper and corpus scenarios' steps replayed on one agent alone.
 
 Each scenario flies a short process-free closed loop (agents.step_record: its terrain, its UAVs'
 limits and speed set, its MPC settings, chains to its targets); every UAV's recorded steps are then
 replayed in order on a fresh planner with a clock, alone. Rows per source (``paper``, ``corpus``,
-and each scenario): the step's median and p99 and its split (sampling, path loss, LPs, QP), by kept
-link count, and what drives the cost: samples per link profile (SPLAT!'s regular path samples from
+and each scenario): the step's median and p99 (wall clock, and the thread's CPU time, which the
+machine's other work does not inflate) and its split (sampling, path loss, LPs, QP), by kept link
+count, and what drives the cost: samples per link profile (SPLAT!'s regular path samples from
 a reachable-box sample to the link's other end), DEM lattice points under the reachable box (the
 terrain LP's size), and how the planes were fitted (Qhull facet, active-set LP, HiGHS, or the level
 terrain plane when the terrain cannot bind). ``identical_plans`` counts replayed steps whose first
@@ -22,7 +23,7 @@ import numpy as np
 
 from agents.mpc import reach_box
 from agents.planes import box_samples, terrain_samples, unit_samples
-from agents.step_record import Recording, StepRecord, record_scenario, replay
+from agents.step_record import Recording, StepRecord, record_scenario
 from splat.pathloss import links_from_enu
 from splat.splat_path import path_geometry
 from uavrelay.runtime import build_world
@@ -71,23 +72,29 @@ class _Tally:
         self.terrain: Counter[str] = Counter()
         self.identical = 0
         self.steps = 0
+        self.reused = 0  # steps whose terrain window was the previous step's (plane reused)
 
     def add(self, rec: Recording, uav: int, clock: Any) -> None:
         """Replay one UAV's steps; the first (it builds the QP) is left out of the timings."""
-        records = rec.of_uav(uav)
-        for i, (res, step) in enumerate(zip(replay(rec, uav, clock), records, strict=True)):
+        planner = rec.planner(uav, clock)
+        for i, step in enumerate(rec.of_uav(uav)):
+            c0 = time.thread_time()
+            res = planner.step(step.state, list(step.goals), step.prev)
+            cpu_ms = (time.thread_time() - c0) * 1e3
             self.identical += bool(np.array_equal(res.v_apply_mps, step.v_apply_mps))
             self.steps += 1
             if i == 0:
                 continue
             for k in ("total", *PARTS):
                 self.ms[k].append(res.timings_ms[k])
+            self.ms["cpu"].append(cpu_ms)
             self.by_links[len(step.goals)].append(res.timings_ms["total"])
             for name, plane in res.planes.items():
                 (self.terrain if name == "terrain" else self.fits)[plane.method] += 1
             n_loop, lattice = _drivers(rec, step)
             self.n_loop.extend(n_loop)
             self.lattice.append(lattice)
+        self.reused += planner.terrain.reused
 
     def merge(self, other: _Tally) -> None:
         """Add another tally's steps to this one."""
@@ -100,6 +107,7 @@ class _Tally:
         self.fits += other.fits
         self.terrain += other.terrain
         self.identical += other.identical
+        self.reused += other.reused
         self.steps += other.steps
 
     def rows(self, source: str, **extra: Any) -> list[dict[str, Any]]:
@@ -117,6 +125,7 @@ class _Tally:
                 **extra,
             )
         ]
+        out.append(summary(f"{c}/step/cpu", "cpu_ms", "ms", self.ms["cpu"], percentiles=True))
         out += [summary(f"{c}/step/{k}", "ms", "ms", self.ms[k], percentiles=True) for k in PARTS]
         out += [
             summary(f"{c}/step/links={n}", "ms", "ms", v, percentiles=True)
@@ -133,6 +142,7 @@ class _Tally:
                 [100.0 * (fits - self.fits["hull"]) / max(fits, 1)],
                 link_planes=dict(self.fits),
                 terrain_planes=dict(self.terrain),
+                terrain_windows_reused=self.reused,
             )
         )
         return out
