@@ -89,8 +89,12 @@ def chain_plan(uav_ids: list[int], n_targets: int, per_chain: int) -> RelayPlan:
 def record_scenario(
     scn: Scenario, site: SiteTerrain, model: PathLossModel, ticks: int, per_chain: int = 3
 ) -> Recording:
-    """Fly the scenario's first UAVs ``ticks`` steps in chains to its targets and record every step."""
+    """Fly the scenario's first UAVs ``ticks`` steps in chains to its targets and record every step.
+
+    Chains hold up to ``per_chain`` UAVs each and as many as let every target have one.
+    """
     uavs = [u.id for u in scn.initial_uavs()]
+    per_chain = max(1, min(per_chain, len(uavs) // len(scn.targets)))  # every target gets a chain
     plan = chain_plan(uavs, len(scn.targets), per_chain)
     used = sorted({*plan.base_uavs, *(u for e in plan.uav_edges for u in e), *plan.target_of})
     margin = scn.mpc.link_margin_db

@@ -34,6 +34,15 @@ def test_mpc_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
     )
     assert "p99" in cases["step"] and cases["step"]["kept_links"] == 3
     assert cases["P0 vs sum Pi"]["metric"] == "cost_gap_pct"
+    for source in ("paper", "corpus"):  # recorded link states replayed on one agent
+        step = cases[f"replay/{source}/step"]
+        assert step["steps"] > 0 and step["identical_plans"] == step["steps"] and "p99" in step
+        for part in ("cpu", "sampling", "pathloss", "lp", "qp"):
+            assert cases[f"replay/{source}/step/{part}"]["median"] > 0
+        assert cases[f"replay/{source}/profile"]["min"] >= 1
+        assert cases[f"replay/{source}/terrain"]["min"] >= 4
+        fits = cases[f"replay/{source}/fits"]
+        assert sum(fits["link_planes"].values()) > 0 and sum(fits["terrain_planes"].values()) > 0
 
 
 def test_service_bench_seeds_the_scenario_text() -> None:
