@@ -43,12 +43,12 @@ def sources(quick: bool) -> dict[str, list[Path]]:
     return {"paper": paper, "corpus": corpus}
 
 
-def _drivers(rec: Recording, step: StepRecord) -> tuple[list[int], int]:
+def _drivers(rec: Recording, step: StepRecord) -> tuple[list[float], int]:
     """Samples per link profile (each box sample to each peer) and the DEM points under the step's box."""
     s = rec.settings
     lo, hi = reach_box(step.state.pos_enu_m, step.state.vel_prev_mps, rec.limits[step.uav], s.horizon, s.ts_s)
     pts = box_samples(lo, hi, unit_samples(s.samples))  # before their lift above the ground
-    n_loop: list[int] = []
+    n_loop: list[float] = []
     terrain = rec.model.terrain
     for g in step.goals:
         peer = np.broadcast_to(np.asarray(g.peer_pos_enu_m, dtype=np.float64), pts.shape)
@@ -56,7 +56,7 @@ def _drivers(rec: Recording, step: StepRecord) -> tuple[list[int], int]:
         geo = path_geometry(
             links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg, terrain.ppd
         )
-        n_loop.extend(int(v) for v in geo.n_loop)
+        n_loop.extend(float(v) for v in geo.n_loop)
     return n_loop, int(terrain_samples(rec.site, lo[:2], hi[:2])[1].size)
 
 
@@ -66,8 +66,8 @@ class _Tally:
     def __init__(self) -> None:
         self.ms: dict[str, list[float]] = defaultdict(list)
         self.by_links: dict[int, list[float]] = defaultdict(list)
-        self.n_loop: list[int] = []
-        self.lattice: list[int] = []
+        self.n_loop: list[float] = []
+        self.lattice: list[float] = []
         self.fits: Counter[str] = Counter()
         self.terrain: Counter[str] = Counter()
         self.identical = 0
@@ -150,7 +150,7 @@ class _Tally:
 
 def run(quick: bool = False) -> list[dict[str, Any]]:
     """Record every source's scenarios, replay each UAV alone, and report per source and scenario."""
-    ticks = 6 if quick else 60
+    ticks = 6 if quick else 40
     out: list[dict[str, Any]] = []
     for source, files in sources(quick).items():
         total = _Tally()
