@@ -71,7 +71,9 @@ def goals_from_topology(
 ) -> list[LinkGoal]:
     """The links this UAV keeps under the topology's paths, peers at their positions in the tick.
 
-    A UAV in no path stands by (agents.standby), choosing its hop by model margin when model is given.
+    A UAV in no path stands by (agents.standby), choosing its hop by model margin when model is given,
+    unless the topology gives it a slot: then it has no link goal and flies to that slot (the roadmap
+    planner's interim rule, holding at a safe height until its first plan).
     """
     if topo is None or uav not in topo.uavs:
         return []
@@ -113,7 +115,7 @@ def goals_from_topology(
                 scn.targets[target].max_loss_db - margin,
             )
         )
-    if not goals and scn.mpc.standby:
+    if not goals and scn.mpc.standby and topo.slot_of(uav) is None:  # a slot and no path: fly to it, hold
         goals = standby_goals(scn, uav, topo, tick, model)
     return goals
 
@@ -228,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
             assert own is not None
             topo = adopted(tick)
             goals = goals_from_topology(scn, args.uav, topo, tick, world.model)
-            slot = topo.slot_of(args.uav) if topo is not None and goals else None
+            slot = topo.slot_of(args.uav) if topo is not None and args.uav in topo.uavs else None
             res = planner.step(
                 UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev, slot
             )

@@ -6,8 +6,10 @@ acknowledges the tick (the lockstep world waits for that). On start it asks the 
 topology they hold, so a restarted ground station carries on from the bus: it republishes those chains
 at its first tick, while the planner's warm-up (the cold layout search) runs in a thread of its own; the
 planner plans from the first tick after it is warm. With nothing held (a first start) it warms up
-before it declares its token (the world waits for that token before tick 0). A signal stops the warm-up
-between two layouts.
+before it declares its token (the world waits for that token before tick 0), except the "roadmap"
+planner with its static losses not cached yet: it declares its token at once and, until its warm-up
+thread is done, every UAV holds position at a safe height (ground_station.roadmap_mode, interim rule).
+A signal stops the warm-up between two layouts.
 """
 
 from __future__ import annotations
@@ -70,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         gs.resume(msg)
     warm = threading.Thread(target=gs.warm_up, args=(stop.is_set,), name="planner warm-up", daemon=True)
     warm.start()
-    if gs.version == 0:  # a first start: the first plan needs the planner
+    if gs.version == 0 and gs.warm_first:  # a first start: the first plan needs the planner
         log.info("planner warming up")
         while warm.is_alive() and not stop.is_set():
             warm.join(0.1)

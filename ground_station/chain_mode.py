@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -20,7 +21,7 @@ from ground_station.admission import Admission, Key
 from ground_station.chains import Box, ChainLimits
 from ground_station.flows import tolerance
 from ground_station.model import LossTable, Topology
-from ground_station.planner import ChainPlanner, FleetPlan, Slot, service_probability
+from ground_station.planner import ChainPlanner, Slot, service_probability
 from ground_station.reconfigure import from_chains
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
@@ -69,7 +70,7 @@ class ChainMode:
     def __init__(self, scn: Scenario, model: PathLossModel) -> None:
         self.scn = scn
         self.planner = chain_planner(scn, model)
-        self.plan: FleetPlan | None = None
+        self.plan: Any = None  # a FleetPlan (a RoadmapFleet in ground_station.roadmap_mode)
         self.fleet: set[int] = set()  # the UAVs the plan was made for
         self.reports: list[list[tuple[float, np.ndarray]]] = [[] for _ in scn.targets]
         self.old: dict[int, list[tuple[int, ...]]] = {}  # per target, chains kept until its new one holds
@@ -167,6 +168,16 @@ class ChainMode:
             notes=(self.note,),
         )
 
+    def _replan(self, tick: Tick, ids: list[int]) -> None:
+        """A new plan (``plan``, ``note``) for the UAVs `ids` at the tick's positions."""
+        pos = {u: np.asarray(tick.states[str(u)]["pos"], dtype=np.float64) for u in ids}
+        speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in ids}
+        joined = sorted(set(ids) - self.fleet) if self.plan is not None else []  # they get a role now
+        self.plan = self.planner.plan(ids, pos, speeds, self.predicted_targets(tick.t_s), self.plan, joined)
+        lay = self.plan.layout
+        p = [round(x, 3) for x in self.plan.service_p]
+        self.note = f"planned trunk {lay.trunk}, branches {list(lay.branches)}, P {p}"
+
     def _planned(self) -> Chains:
         """The plan's chain per target (none for an unserved target)."""
         assert self.plan is not None
@@ -175,14 +186,8 @@ class ChainMode:
     def topology(self, tick: Tick, table: LossTable, current: Topology | None) -> Topology:
         """Re-plan for the live UAVs of the table and return the topology, old chains kept where needed."""
         ids = list(table.uav_ids)
-        pos = {u: np.asarray(tick.states[str(u)]["pos"], dtype=np.float64) for u in ids}
-        speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in ids}
-        joined = sorted(set(ids) - self.fleet) if self.plan is not None else []  # they get a role now
-        self.plan = self.planner.plan(ids, pos, speeds, self.predicted_targets(tick.t_s), self.plan, joined)
+        self._replan(tick, ids)
         self.fleet = set(ids)
-        lay = self.plan.layout
-        p = [round(x, 3) for x in self.plan.service_p]
-        self.note = f"planned trunk {lay.trunk}, branches {list(lay.branches)}, P {p}"
         planned = self._planned()
         model = _model_only(table)  # whether a chain is in place: shadowing must not decide a switch
         new = self._topology(model, planned, current)
@@ -193,7 +198,8 @@ class ChainMode:
             for l in range(len(planned)):
                 if new.flow[l] > tol or not planned[l]:  # in place, or the plan leaves it unserved
                     continue
-                olds = [p.uavs for p in current.paths[l] if set(p.uavs) <= live and [p.uavs] != planned[l]]
+                mine = [tuple(c) for c in planned[l]]
+                olds = [p.uavs for p in current.paths[l] if set(p.uavs) <= live and p.uavs not in mine]
                 for ch in olds:
                     trial = [list(c) for c in planned]
                     trial[l] = [*trial[l], ch]

@@ -172,7 +172,7 @@ def hop_distances(adj: sp.csr_matrix, sources: IntArray) -> IntArray:
     d = 1
     while frontier.any():
         d += 1
-        reach = (pattern.T @ frontier.astype(np.int8)) > 0
+        reach = (pattern.T @ frontier.astype(np.int32)) > 0  # int32: an int8 sum wraps past 127
         frontier = reach & (dist == UNREACHED)
         dist[frontier] = d
     return dist

@@ -22,6 +22,7 @@ from ground_station.admission import Key
 from ground_station.chain_mode import ChainMode
 from ground_station.model import LossTable, Topology, loss_table
 from ground_station.reconfigure import reconfigure
+from ground_station.roadmap_mode import RoadmapMode
 from splat.pathloss import PathLossModel
 from uavrelay.limits import chain_hops, link_name
 from uavrelay.messages import Tick, TopologyMsg
@@ -87,12 +88,33 @@ class GroundStation:
         self.idle_t = -np.inf  # last check whether a UAV outside every path could now add flow
         self.limits = scn.to_hop_limits()
         self.deferred: list[str] = []  # reasons met while the planner was warming up: for its first plan
-        self.chains = ChainMode(scn, model) if scn.reconfiguration.planner == "chains" else None
+        kind = scn.reconfiguration.planner
+        self.chains: ChainMode | None = None
+        if kind == "chains":
+            self.chains = ChainMode(scn, model)
+        elif kind == "roadmap":
+            self.chains = RoadmapMode(scn, model)
 
     @property
     def planner_ready(self) -> bool:
         """True once the planner may plan (the "chains" planner after its warm-up; the others at once)."""
         return self.chains is None or self.chains.ready
+
+    @property
+    def _roadmap(self) -> bool:
+        """True with the "roadmap" planner."""
+        return isinstance(self.chains, RoadmapMode)
+
+    @property
+    def warm_first(self) -> bool:
+        """True if a first start should warm the planner up before tick 0.
+
+        The "chains" planner always; the "roadmap" planner when its static losses are cached (a read
+        of seconds), else it warms up beside the ticks under its interim rule.
+        """
+        if isinstance(self.chains, RoadmapMode):
+            return self.chains.cached()
+        return self.chains is not None
 
     def warm_up(self, stop: Callable[[], bool] = lambda: False) -> bool:
         """Warm the planner up (seconds to minutes; `stop` asked between layouts); True when ready."""
@@ -239,10 +261,19 @@ class GroundStation:
         """
         assert self.chains is not None
         self.deferred += [r for r in reasons if r not in self.deferred]
-        if self.msg is None or not live:  # nothing held: the first plan needs the planner
+        if self._roadmap and live and (self.msg is None or "joined" in " ".join(reasons)):
+            assert isinstance(self.chains, RoadmapMode)
+            self.chains.interim(tick, live)  # nothing held, or a new UAV: hold position at a safe height
+            if self.msg is None:
+                reasons = ["interim: hold position", *reasons]
+        elif self.msg is None or not live:  # nothing held: the first plan needs the planner
             return dec
         self.members = set(live)
-        now = ["resumed" if r == "restart" else r for r in reasons if r == "restart" or "lost" in r]
+        now = [
+            "resumed" if r == "restart" else r
+            for r in reasons
+            if r == "restart" or "lost" in r or "interim" in r or ("joined" in r and self._roadmap)
+        ]
         if admitted:
             now.append(self._why(admitted))
         if not now:

@@ -155,13 +155,16 @@ class ReconfigurationSpec:
     capacity_rule: str = checked("limits", choices=("paper", "limits", "margin"))  # ground_station.capacity
     margin_offset_db: float = checked(40.0, gt=0.0)  # the "margin" rule's B: h = limit − r + B − loss
     reserve_db: float = checked(0.0, ge=0.0)  # r: within its limit when loss ≤ limit − r (2 with "margin")
-    planner: str = checked("chains", choices=("maxflow", "chains"))  # ground_station.planner; or the paper
+    planner: str = checked("chains", choices=("maxflow", "chains", "roadmap"))  # docs/planner.md
     lookahead_s: float = checked(60.0, ge=0.0)  # "chains": plan for a moving target's position this far on
     service_goal: float = checked(0.9, gt=0.0, le=1.0)  # "chains": a chain's P(hold) counted as a goal met
     max_relays: int = checked(4, ge=1)  # "chains": most relays in one target's chain
     trunk_max: int = checked(2, ge=0)  # "chains": most relays of a trunk the targets' chains share (0: none)
     admit_ticks: int = checked(1, ge=0)  # "chains": a new chain is routed after so many good ticks in a row
     admit_p: float = checked(0.6, ge=0.0, le=1.0)  # "chains": ... and once the model gives it P ≥ this
+    roadmap_step_m: float = checked(300.0, gt=0.0, le=400.0)  # "roadmap": the candidate lattice's x, y step
+    roadmap_margin_sigma: float = checked(2.0, ge=0.0)  # "roadmap": every hop holds at this many σ
+    roadmap_redundancy: bool = True  # "roadmap": UAVs left over fly second, disjoint chains
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,6 @@ taken at each of those times with every target where it is then; the figure is t
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -17,24 +16,17 @@ from typing import Any
 import numpy as np
 
 from ground_station.roadmap import (
-    LIFT_M,
     HopGraph,
-    LatticeSpec,
-    candidates,
     fewest_relays,
     free_space_range_m,
     hop_distances,
-    hop_graph,
-    roadmap_losses,
     target_hops,
     widest_chain,
 )
-from ground_station.roadmap_cache import cached_losses
+from ground_station.roadmap_setup import roadmap_spec, scenario_graph, static_losses
 from uavrelay.runtime import World, build_world
 from uavrelay.scenario import Scenario
 from uavrelay.tools.bound.steiner import TargetHops, TreeBound, tree_bound
-
-CACHE_VERSION = 1
 
 
 @dataclass(frozen=True)
@@ -70,38 +62,6 @@ def target_at(scn: Scenario, index: int, t_s: float) -> np.ndarray:
     )
 
 
-def model_version() -> str:
-    """SHA-256 (16 hex) of the terrain and propagation sources, so a change to them misses the cache."""
-    import hashlib
-
-    import splat
-
-    root = Path(splat.__file__).parent
-    h = hashlib.sha256()
-    for name in sorted(p.name for p in root.glob("*.py")):
-        h.update(name.encode() + (root / name).read_bytes())
-    return h.hexdigest()[:16]
-
-
-def _description(scn: Scenario, spec: LatticeSpec, uav_range: float, base_range: float) -> dict[str, Any]:
-    """What determines the static losses (the cache key)."""
-    return {
-        "version": CACHE_VERSION,
-        "model": model_version(),
-        "terrain": scn.terrain.spec,
-        "ppd": scn.terrain.ppd,
-        "origin": [scn.origin.lat_deg, scn.origin.lon_deg],
-        "lattice": dataclasses.asdict(spec),
-        "lift_m": LIFT_M,
-        "radio": dataclasses.asdict(scn.radio_params()),
-        "profile": scn.propagation.profile,
-        "backend": "itm",
-        "base": list(scn.base.pos_enu_m),
-        "uav_range_m": round(uav_range, 3),
-        "base_range_m": round(base_range, 3),
-    }
-
-
 def _target_hops(
     world: World,
     graph: HopGraph,
@@ -128,24 +88,15 @@ def scenario_bound(scn: Scenario, opts: BoundOptions) -> dict[str, Any]:
         raise ValueError(f"lattice step must be in (0, 400] m, got {opts.step_m:g}")
     t0 = time.perf_counter()
     world = build_world(scn)
-    a = scn.airspace
-    spec = LatticeSpec(opts.step_m, a.x_min_m, a.x_max_m, a.y_min_m, a.y_max_m, a.z_max_m, a.clearance_m)
-    points = candidates(spec, world.site.height_bilinear_enu)
     sigma = max(scn.fading.shadowing_sigma_db, 0.0)
-    margin = opts.margin_sigma * sigma
-    f = scn.propagation.f_mhz
-    uav_range = free_space_range_m(scn.links.uav_max_loss_db - margin + opts.slack_db, f)
-    base_range = free_space_range_m(scn.base.max_loss_db - margin + opts.slack_db, f)
+    rspec = roadmap_spec(scn, opts.step_m, opts.margin_sigma, opts.slack_db)
+    margin, f, uav_range = rspec.margin_db, scn.propagation.f_mhz, rspec.uav_range_m
     base = np.asarray(scn.base.pos_enu_m, dtype=np.float64)
-    losses, hit = cached_losses(
-        opts.cache_dir,
-        _description(scn, spec, uav_range, base_range),
-        lambda: roadmap_losses(points, base, world.model.loss_db, uav_range, base_range),
+    losses, hit = static_losses(
+        scn, rspec, world.model.loss_db, world.site.height_bilinear_enu, opts.cache_dir
     )
     t_static = time.perf_counter() - t0
-    graph = hop_graph(
-        losses, scn.base.max_loss_db, scn.links.uav_max_loss_db, scn.links.uav_min_loss_db, margin
-    )
+    graph = scenario_graph(scn, losses, margin)
     d_base = hop_distances(graph.adj, graph.base_idx)
     times = track_times(scn, opts.track_step_s)
     fleet = fleet_after_losses(scn)

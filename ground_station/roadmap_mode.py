@@ -1,0 +1,203 @@
+"""The ground station's "roadmap" planner (design.md §11, docs/planner.md): chains on the hop graph.
+
+Same topology life cycle as the "chains" mode (``ground_station.chain_mode``: route admission, make
+before break, slots on the bus, resuming after a restart); the plan comes from
+``ground_station.roadmap_plan`` on the scenario's roadmap instead of a layout search:
+
+- **Warm-up** (``warm_up``): the candidates' static losses from the cache (seconds) or computed
+  (tens of seconds, in the ground station's warm-up thread), then the hop graph at
+  ``roadmap_margin_sigma`` × σ. Only candidate → target losses are computed per plan, for the
+  candidates within a target's range, and kept while the target stands still.
+- **Interim rule** before the first plan (``interim``): every UAV gets a slot where it is, at least
+  ``HOLD_ABOVE_M`` above terrain + clearance and under the ceiling, and no link: it holds position.
+- **Targets**: a moving target's hop set holds both where it is now (extrapolated from its reports)
+  and where it will be ``lookahead_s`` on; only its column of losses is recomputed.
+- **Slots → UAVs**: a UAV keeps the candidate it flew to in the previous plan; the other slots go to
+  the free UAVs by a linear assignment on squared flight time at the speed limits (3)–(4).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ground_station.chain_mode import ChainMode
+from ground_station.planner import Slot, assign
+from ground_station.roadmap import free_space_range_m
+from ground_station.roadmap_plan import RoadmapCore, RoadmapPlan, TargetHopSet
+from ground_station.roadmap_setup import (
+    default_cache_dir,
+    is_cached,
+    roadmap_spec,
+    scenario_graph,
+    static_losses,
+)
+from splat.pathloss import PathLossModel
+from splat.terrain import SiteTerrain
+from uavrelay.messages import Tick
+from uavrelay.scenario import Scenario
+
+HOLD_ABOVE_M = 30.0  # the interim hold height: at least this far above terrain + clearance
+MIN_SEP_M = 150.0  # two relays' candidates at least this far apart (and beyond the UAV–UAV lower bound)
+
+
+@dataclass(frozen=True)
+class RoadmapFleet:
+    """A roadmap plan with its UAVs: per target its chains of UAV ids, each UAV's slot (ENU m)."""
+
+    plan: RoadmapPlan
+    chains_uav: tuple[tuple[tuple[int, ...], ...], ...]
+    owner: dict[int, int]  # candidate index → UAV id
+    slots: dict[int, Slot]  # UAV id → slot
+
+
+class RoadmapMode(ChainMode):
+    """Plans of the "roadmap" ground station (its state beyond ChainMode's: the roadmap, hop sets)."""
+
+    def __init__(self, scn: Scenario, model: PathLossModel, cache_dir: Path | str | None = "default") -> None:
+        super().__init__(scn, model)
+        self.model = model
+        self.site = SiteTerrain(model.terrain, model.frame)  # type: ignore[arg-type]
+        rc = scn.reconfiguration
+        self.spec = roadmap_spec(scn, rc.roadmap_step_m, rc.roadmap_margin_sigma)
+        self.cache_dir = (
+            default_cache_dir()
+            if cache_dir == "default"
+            else (None if cache_dir is None else Path(cache_dir))
+        )
+        self.core: RoadmapCore | None = None
+        self.cache_hit = False
+        self._hops: dict[tuple[int, tuple[float, ...]], tuple[np.ndarray, np.ndarray]] = {}
+
+    def cached(self) -> bool:
+        """True if the roadmap's static losses are in the cache (the warm-up is then a read)."""
+        return is_cached(self.scn, self.spec, self.cache_dir)
+
+    def warm_up(self, stop: Callable[[], bool] = lambda: False) -> bool:
+        """Load (or compute) the static losses and build the hop graph; sets and returns ``ready``."""
+        if stop():
+            return False
+        losses, self.cache_hit = static_losses(
+            self.scn, self.spec, self.model.loss_db, self.site.height_bilinear_enu, self.cache_dir
+        )
+        graph = scenario_graph(self.scn, losses, self.spec.margin_db)
+        sep = max(MIN_SEP_M, free_space_range_m(self.scn.links.uav_min_loss_db, self.scn.propagation.f_mhz))
+        self.core = RoadmapCore(graph, losses.points, sep)
+        self.ready = True
+        return True
+
+    def interim(self, tick: Tick, live: list[int]) -> dict[int, Slot]:
+        """The interim rule's slots: each live UAV where it is, at a safe height (kept once given)."""
+        a = self.scn.airspace
+        for u in live:
+            if u in self.held_slots:
+                continue
+            p = np.asarray(tick.states[str(u)]["pos"], dtype=np.float64)
+            floor = float(self.site.height_bilinear_enu(p[:1], p[1:2])[0]) + a.clearance_m + HOLD_ABOVE_M
+            z = min(max(float(p[2]), floor), max(floor, a.z_max_m - 10.0))
+            self.held_slots[u] = (float(p[0]), float(p[1]), z)
+        self.held_slots = {u: s for u, s in self.held_slots.items() if u in live}
+        return self.held_slots
+
+    def target_hops(self, l: int, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Candidates whose hop to target l at pos holds at the margin, and their margins (dB)."""
+        key = (l, tuple(np.round(pos, 0)))
+        hit = self._hops.get(key)
+        if hit is not None:
+            return hit
+        assert self.core is not None
+        t = self.scn.targets[l]
+        pts = self.core.points
+        rng = self.spec.target_range_m(t.max_loss_db, self.scn.propagation.f_mhz)
+        near = np.flatnonzero(np.linalg.norm(pts - pos, axis=1) <= rng)
+        loss = np.zeros(0)
+        if near.size:
+            loss = np.asarray(self.model.loss_db(pts[near], np.repeat(pos[None, :], near.size, axis=0)))
+        ok = loss <= t.max_loss_db - self.spec.margin_db
+        out = (near[ok].astype(np.int64), t.max_loss_db - self.spec.margin_db - loss[ok])
+        self._hops = {k: v for k, v in self._hops.items() if k[0] != l or k == key}  # one moving column
+        self._hops[key] = out
+        return out
+
+    def hop_set(self, l: int, now: np.ndarray, ahead: np.ndarray) -> TargetHopSet:
+        """Target l's hop set: candidates that hold both now and at its look-ahead position."""
+        i0, m0 = self.target_hops(l, now)
+        if np.allclose(now, ahead, atol=1.0):
+            return TargetHopSet(i0, m0)
+        i1, m1 = self.target_hops(l, ahead)
+        common, a, b = np.intersect1d(i0, i1, return_indices=True)
+        if common.size == 0:
+            return TargetHopSet(i0, m0)
+        return TargetHopSet(common.astype(np.int64), np.minimum(m0[a], m1[b]))
+
+    def plan_for(
+        self,
+        ids: list[int],
+        pos: dict[int, np.ndarray],
+        now: list[np.ndarray],
+        ahead: list[np.ndarray],
+        previous: RoadmapFleet | None,
+    ) -> RoadmapFleet:
+        """The plan for the UAVs `ids` at `pos`, targets now and `lookahead_s` on (ENU m)."""
+        core = self.core
+        assert core is not None
+        hops = [self.hop_set(l, now[l], ahead[l]) for l in range(len(self.scn.targets))]
+        live = set(ids)
+        prev_plan, prev_owner = None, {}
+        if previous is not None:
+            prev_owner = {c: u for c, u in previous.owner.items() if u in live}
+            # a chain with a lost UAV is planned anew (its surviving prefix may still be reused)
+            chains = tuple(
+                tuple(c if all(v in prev_owner for v in c) else c[: _cut(c, prev_owner)] for c in cs)
+                for cs in previous.plan.chains
+            )
+            old = previous.plan
+            prev_plan = RoadmapPlan(chains, old.margins_db, old.fewest, old.order)
+        plan = core.plan(hops, len(ids), prev_plan, redundancy=self.scn.reconfiguration.roadmap_redundancy)
+        nodes = plan.relays
+        owner = {c: prev_owner[c] for c in nodes if c in prev_owner}
+        free = [u for u in ids if u not in owner.values()]
+        todo = [c for c in nodes if c not in owner]
+        if todo:
+            speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in free}
+            octagon = self.scn.mpc.speed_polygon == "octagon"
+            got = assign(free, pos, speeds, core.points[todo], octagon)
+            owner.update(zip(todo, got, strict=True))
+        slots = {owner[c]: _slot(core.points[c]) for c in nodes}
+        chains_uav = tuple(tuple(tuple(owner[v] for v in c) for c in cs) for cs in plan.chains)
+        return RoadmapFleet(plan, chains_uav, owner, slots)
+
+    def _replan(self, tick: Tick, ids: list[int]) -> None:
+        """A new plan for the UAVs `ids` at the tick's positions (``plan``, ``note``)."""
+        pos = {u: np.asarray(tick.states[str(u)]["pos"], dtype=np.float64) for u in ids}
+        now = self.predicted_targets(tick.t_s, 0.0)
+        ahead = self.predicted_targets(tick.t_s)
+        self.plan = self.plan_for(ids, pos, now, ahead, self.plan)
+        p = self.plan.plan
+        relays = [len(cs[0]) if cs else 0 for cs in p.chains]
+        margins = [round(ms[0], 2) if ms else None for ms in p.margins_db]
+        spare = [len(cs) - 1 for cs in p.chains]
+        self.note = (
+            f"roadmap: relays {relays}, fewest {list(p.fewest)}, margins {margins} dB, second chains {spare}"
+        )
+
+    def _planned(self) -> list[list[tuple[int, ...]]]:
+        """The plan's chains per target (primary first; none for an unserved target)."""
+        assert self.plan is not None
+        return [list(cs) for cs in self.plan.chains_uav]
+
+
+def _cut(chain: tuple[int, ...], owner: dict[int, int]) -> int:
+    """Length of the chain's prefix whose candidates all still have a UAV."""
+    for i, v in enumerate(chain):
+        if v not in owner:
+            return i
+    return len(chain)
+
+
+def _slot(p: np.ndarray) -> Slot:
+    """A candidate point as a slot tuple (ENU m)."""
+    return (float(p[0]), float(p[1]), float(p[2]))

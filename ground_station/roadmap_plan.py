@@ -1,0 +1,323 @@
+"""Roadmap planner core (design.md §11): per target the fewest-relay, widest chain on the hop graph.
+
+Pure: works on a ``ground_station.roadmap.HopGraph`` (hops that hold at a margin) and each target's
+hop set (candidates whose hop to it holds). Every step is polynomial: per target one breadth-first
+search from its hop set and a few layered bottleneck searches; nothing enumerates layouts.
+
+The rule (``RoadmapCore.plan``):
+
+1. **Priority** when the fleet is short: targets in order of their fewest relays k_l (then index);
+   a target whose chain needs more UAVs than are left is skipped, the next ones still tried. So the
+   fleet serves as many targets as it can, each with a chain that holds at the margin, rather than
+   all targets with chains that do not.
+2. **Chain of a target**: from the base, or from a relay already placed (a shared tree: the new chain
+   runs through that relay's chain), or from a prefix of the target's previous chain; the option
+   with the fewest new relays whose chain has at most k_l + 1 relays, ties to the one that keeps most
+   of the previous chain, then the widest (largest weakest-hop margin). New relays keep ``sep_m``
+   from every placed one (two UAVs never share a point).
+3. **Redundancy**: UAVs left over give targets a second chain disjoint from every other relay (of at
+   most k_l + 1 relays), the weakest target (smallest margin) first.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+
+from ground_station.roadmap import UNREACHED, HopGraph
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+Nodes = tuple[int, ...]
+TOP_OPTIONS = 3  # chain options searched in full per target (the best by new relays, reuse, prefix margin)
+
+
+@dataclass(frozen=True)
+class TargetHopSet:
+    """Candidates (indices) whose hop to a target holds at the margin, and those hops' margins (dB)."""
+
+    idx: IntArray
+    margin_db: FloatArray
+
+
+@dataclass
+class Counts:
+    """Calls made by the planner (its cost, counted rather than timed)."""
+
+    bfs: int = 0
+    bottleneck: int = 0
+
+
+@dataclass(frozen=True)
+class RoadmapPlan:
+    """Per target its chains (candidate indices base → target, primary first) and their margins (dB)."""
+
+    chains: tuple[tuple[Nodes, ...], ...]
+    margins_db: tuple[tuple[float, ...], ...]
+    fewest: tuple[int | None, ...]  # k_l on the whole hop graph (None: no chain reaches the target)
+    order: tuple[int, ...]  # the priority order the targets were planned in
+
+    @property
+    def relays(self) -> list[int]:
+        """The distinct candidates used, in the order of first use."""
+        out: dict[int, None] = {}
+        for cs in self.chains:
+            for c in cs:
+                out.update(dict.fromkeys(c))
+        return list(out)
+
+
+@dataclass
+class _State:
+    """A plan under construction."""
+
+    blocked: BoolArray
+    left: int
+    used: dict[int, Nodes] = field(default_factory=dict)  # candidate → its chain prefix (base → it)
+    ends: set[int] = field(default_factory=set)  # candidates that talk to a target
+
+
+@dataclass(frozen=True)
+class _Option:
+    """A start for a chain: a prefix (base → u; () = from the base), its new relays, reuse, margin."""
+
+    prefix: Nodes
+    new: int
+    reuse: int
+    margin_db: float
+
+
+class RoadmapCore:
+    """The hop graph with what every plan reuses: its pattern, edge list and the base's hop distances."""
+
+    def __init__(self, graph: HopGraph, points: FloatArray, sep_m: float) -> None:
+        self.graph = graph
+        self.points = np.asarray(points, dtype=np.float64)
+        self.sep_m = sep_m
+        self.pattern = graph.adj.astype(bool).astype(np.int8).tocsr()
+        coo = graph.adj.tocoo()
+        self.rows, self.cols = coo.row.astype(np.int64), coo.col.astype(np.int64)
+        self.edge_margin = coo.data - 1.0
+        self.base_margin = np.full(graph.n, -np.inf)
+        self.base_margin[graph.base_idx] = graph.base_margin_db
+        self.tree = cKDTree(self.points)
+        self.counts = Counts()
+        self.d_base = self.bfs(graph.base_idx, np.ones(graph.n, dtype=bool))
+
+    def bfs(self, sources: IntArray, allowed: BoolArray, max_depth: int | None = None) -> IntArray:
+        """Relay counts D(v) from the sources (1 on them) through allowed candidates; UNREACHED elsewhere."""
+        self.counts.bfs += 1
+        dist = np.full(self.graph.n, UNREACHED, dtype=np.int64)
+        src = np.asarray(sources, dtype=np.int64)
+        src = src[allowed[src]]
+        if src.size == 0:
+            return dist
+        frontier = np.zeros(self.graph.n, dtype=bool)
+        frontier[src] = True
+        dist[frontier] = 1
+        d = 1
+        while frontier.any() and (max_depth is None or d < max_depth):
+            d += 1
+            reach = (self.pattern @ frontier.astype(np.int32)) > 0
+            frontier = reach & allowed & (dist == UNREACHED)
+            dist[frontier] = d
+        return dist
+
+    def hop_margin(self, a: int, b: int) -> float:
+        """Margin (dB) of the hop a–b, −inf if it does not hold."""
+        row = slice(self.graph.adj.indptr[a], self.graph.adj.indptr[a + 1])
+        hit = np.flatnonzero(self.graph.adj.indices[row] == b)
+        return float(self.graph.adj.data[row][hit[0]] - 1.0) if hit.size else -np.inf
+
+    def prefix_margin(self, chain: Nodes) -> float:
+        """Weakest hop margin (dB) of base → relays (−inf if a hop does not hold; +inf for no relay)."""
+        if not chain:
+            return np.inf
+        m = [float(self.base_margin[chain[0]])]
+        m += [self.hop_margin(a, b) for a, b in itertools.pairwise(chain)]
+        return min(m)
+
+    def chain_margin(self, chain: Nodes, tgt: TargetHopSet) -> float:
+        """Weakest hop margin (dB) of a chain base → relays → target (−inf if a hop does not hold)."""
+        if not chain:
+            return -np.inf
+        hit = np.flatnonzero(tgt.idx == chain[-1])
+        return min(self.prefix_margin(chain), float(tgt.margin_db[hit[0]]) if hit.size else -np.inf)
+
+    def _layered(
+        self, first: IntArray, first_val: FloatArray, d_t: IntArray, n: int, tgt_margin: FloatArray
+    ) -> tuple[Nodes, float] | None:
+        """Widest path of n relays from the first layer (nodes with D_target = n) to a target hop.
+
+        Layer h holds nodes with D_target = n − h + 1; best[v] = max over u of min(best[u], m(u, v)).
+        """
+        self.counts.bottleneck += 1
+        best = np.full(self.graph.n, -np.inf)
+        pred = np.full(self.graph.n, -1, dtype=np.int64)
+        ok = d_t[first] == n
+        if not ok.any():
+            return None
+        np.maximum.at(best, first[ok], first_val[ok])
+        on = (d_t >= 1) & (d_t <= n)
+        sel = on[self.rows] & on[self.cols] & (d_t[self.rows] == d_t[self.cols] + 1)
+        r, c, m = self.rows[sel], self.cols[sel], self.edge_margin[sel]
+        for h in range(2, n + 1):
+            e = d_t[r] == n - h + 2
+            rows, cols = r[e], c[e]
+            cand = np.minimum(best[rows], m[e])
+            order = np.lexsort((-cand, cols))
+            cols_o = cols[order]
+            firsts = np.flatnonzero(np.r_[True, cols_o[1:] != cols_o[:-1]]) if cols_o.size else cols_o
+            best[cols_o[firsts]] = cand[order][firsts]
+            pred[cols_o[firsts]] = rows[order][firsts]
+        score = np.where(d_t == 1, np.minimum(best, tgt_margin), -np.inf)
+        v = int(np.argmax(score))
+        if not np.isfinite(score[v]):
+            return None
+        path = [v]
+        while len(path) < n:
+            path.append(int(pred[path[-1]]))
+        return tuple(reversed(path)), float(score[v])
+
+    def _options(
+        self, st: _State, d_t: IntArray, tgt: TargetHopSet, k: int, old: Nodes, share: bool
+    ) -> list[tuple[_Option, int]]:
+        """Starts for a chain and the relays each adds after its prefix (all within k + 1 relays)."""
+        allowed = ~st.blocked
+        out: list[tuple[_Option, int]] = []
+        fb = self.graph.base_idx[allowed[self.graph.base_idx] & (d_t[self.graph.base_idx] >= 1)]
+        if fb.size:
+            out.append((_Option((), 0, 0, np.inf), int(d_t[fb].min())))
+        prefixes: dict[Nodes, _Option] = {}
+        if share:
+            for pre in st.used.values():
+                prefixes[pre] = _Option(pre, 0, 0, self.prefix_margin(pre))
+        margin = np.inf
+        for i, v in enumerate(old):
+            pre = old[: i + 1]
+            if (v in st.used and st.used[v] != pre) or (v not in st.used and not allowed[v]):
+                break
+            if v in st.used and not share:
+                break
+            margin = min(margin, self.base_margin[v] if i == 0 else self.hop_margin(old[i - 1], v))
+            if not np.isfinite(margin):
+                break
+            new = sum(1 for x in pre if x not in st.used)
+            prefixes[pre] = _Option(pre, new, i + 1, margin)
+        tgt_set = set(int(x) for x in tgt.idx)
+        for pre, opt in prefixes.items():
+            u = pre[-1]
+            if u in tgt_set and u not in st.ends and len(pre) <= k + 1:
+                out.append((opt, 0))
+            row = self.pattern.indices[self.pattern.indptr[u] : self.pattern.indptr[u + 1]]
+            row = row[allowed[row] & (d_t[row] >= 1)]
+            if row.size and len(pre) + int(d_t[row].min()) <= k + 1:
+                out.append((opt, int(d_t[row].min())))
+        return [(o, n) for o, n in out if len(o.prefix) + n <= k + 1 and len(o.prefix) + n > 0]
+
+    def _chain(
+        self, st: _State, tgt: TargetHopSet, k: int, old: Nodes, share: bool
+    ) -> tuple[Nodes, float, int] | None:
+        """The best chain for a target now: (nodes, margin, new relays), or None if none fits."""
+        allowed = ~st.blocked
+        d_t = self.bfs(tgt.idx, allowed, k + 1)
+        opts = self._options(st, d_t, tgt, k, old, share)
+        opts = [(o, n) for o, n in opts if o.new + n <= st.left]
+        if not opts:
+            return None
+        opts.sort(key=lambda on: (on[0].new + on[1], -on[0].reuse, -on[0].margin_db))
+        tgt_margin = np.full(self.graph.n, -np.inf)
+        tgt_margin[tgt.idx] = tgt.margin_db
+        found: list[tuple[tuple[int, int, float], Nodes, float, int]] = []
+        for opt, n in opts[:TOP_OPTIONS]:
+            if n == 0:
+                nodes, margin = opt.prefix, min(opt.margin_db, float(tgt_margin[opt.prefix[-1]]))
+            else:
+                if opt.prefix:
+                    u = opt.prefix[-1]
+                    first = self.pattern.indices[self.pattern.indptr[u] : self.pattern.indptr[u + 1]]
+                    first = first[allowed[first]].astype(np.int64)
+                    val = np.array([min(opt.margin_db, self.hop_margin(u, int(w))) for w in first])
+                else:
+                    first = self.graph.base_idx[allowed[self.graph.base_idx]]
+                    val = self.base_margin[first]
+                got = self._layered(first, val, d_t, n, tgt_margin)
+                if got is None:
+                    continue
+                nodes, margin = opt.prefix + got[0], min(opt.margin_db, got[1])
+            new = opt.new + n
+            found.append(((new, -opt.reuse, -margin), nodes, margin, new))
+        if not found:
+            return None
+        _, nodes, margin, new = min(found, key=lambda f: f[0])
+        return nodes, margin, new
+
+    def _place(self, st: _State, chain: Nodes) -> None:
+        """Take a chain's relays: mark them used, block candidates within sep_m, its end talks to a target."""
+        for i, v in enumerate(chain):
+            if v not in st.used:
+                st.used[v] = chain[: i + 1]
+                st.left -= 1
+                st.blocked[self.tree.query_ball_point(self.points[v], self.sep_m)] = True
+                st.blocked[v] = True
+        st.ends.add(chain[-1])
+
+    def plan(
+        self,
+        hops: Sequence[TargetHopSet],
+        budget: int,
+        previous: RoadmapPlan | None = None,
+        redundancy: bool = True,
+        share: bool = True,
+    ) -> RoadmapPlan:
+        """Chains for every target the budget (UAVs) allows; see the module's rule."""
+        n_t = len(hops)
+        fewest = [self._fewest(h) for h in hops]
+        order = sorted(range(n_t), key=lambda l: (fewest[l] is None, fewest[l] or 0, l))
+        st = _State(np.zeros(self.graph.n, dtype=bool), budget)
+        chains: list[list[Nodes]] = [[] for _ in range(n_t)]
+        margins: list[list[float]] = [[] for _ in range(n_t)]
+
+        def old(l: int, i: int) -> Nodes:
+            if previous is None or l >= len(previous.chains) or len(previous.chains[l]) <= i:
+                return ()
+            return previous.chains[l][i]
+
+        for l in order:
+            k = fewest[l]
+            if k is None:
+                continue
+            got = self._chain(st, hops[l], k, old(l, 0), share)
+            if got is not None:
+                self._place(st, got[0])
+                chains[l].append(got[0])
+                margins[l].append(got[1])
+        if redundancy:
+            for l in sorted((l for l in order if chains[l]), key=lambda l: (margins[l][0], l)):
+                k = fewest[l]
+                assert k is not None
+                got = self._chain(st, hops[l], k, old(l, 1), share=False) if st.left > 0 else None
+                if got is not None:
+                    self._place(st, got[0])
+                    chains[l].append(got[0])
+                    margins[l].append(got[1])
+        return RoadmapPlan(
+            tuple(tuple(c) for c in chains),
+            tuple(tuple(m) for m in margins),
+            tuple(fewest),
+            tuple(order),
+        )
+
+    def _fewest(self, tgt: TargetHopSet) -> int | None:
+        """k_l: the fewest relays of a chain to the target on the whole graph (None: none)."""
+        if tgt.idx.size == 0:
+            return None
+        d = self.d_base[tgt.idx]
+        d = d[d != UNREACHED]
+        return int(d.min()) if d.size else None
