@@ -178,7 +178,7 @@ class RoadmapMode(ChainMode):
         self.plan = self.plan_for(ids, pos, now, ahead, self.plan)
         p = self.plan.plan
         relays = [len(cs[0]) if cs else 0 for cs in p.chains]
-        margins = [round(ms[0], 2) if ms else None for ms in p.margins_db]
+        margins = [round(float(ms[0]), 2) if ms else None for ms in p.margins_db]
         spare = [len(cs) - 1 for cs in p.chains]
         self.note = (
             f"roadmap: relays {relays}, fewest {list(p.fewest)}, margins {margins} dB, second chains {spare}"

@@ -44,10 +44,13 @@ def to_message(
     reason: str,
     slots: dict[int, tuple[float, float, float]] | None = None,
     pending: Collection[tuple[int, tuple[int, ...]]] = (),
+    fly_pending: bool = True,
 ) -> TopologyMsg:
     """The bus record of a Topology (UAV ids, not indices), with the planned slots (ENU m) if any.
 
-    Chains in `pending` (target, UAV ids) go to the message's ``pending``, not its routed ``paths``.
+    Chains in `pending` (target, UAV ids) go to the message's ``pending`` (the agents fly and hold
+    them), not its routed ``paths``; with fly_pending False they are left out, and their UAVs fly to
+    their slots alone (the "roadmap" planner: a slot's hops hold by construction).
     """
     ids = list(topo.uav_ids)
     edges = [[ids[i], ids[j], l] for l, i, j in zip(*np.nonzero(topo.psi), strict=True)]
@@ -68,7 +71,7 @@ def to_message(
         unserved=[int(u) for u in topo.unserved],
         uavs=ids,
         slots={str(u): [float(c) for c in p] for u, p in (slots or {}).items()},
-        pending=[[l, list(u)] for l, u in sorted(waiting)],
+        pending=[[l, list(u)] for l, u in sorted(waiting)] if fly_pending else [],
     )
 
 
@@ -291,7 +294,8 @@ class GroundStation:
         cm = self.chains
         slots = cm.slots() if cm is not None else None
         pending = cm.admission.pending() if cm is not None else ()
-        self.msg = to_message(topo, self.version, tick, "; ".join(reasons), slots, pending)
+        why = "; ".join([*reasons, cm.note] if self._roadmap and cm is not None and cm.note else reasons)
+        self.msg = to_message(topo, self.version, tick, why, slots, pending, fly_pending=not self._roadmap)
         self.members = set(table.uav_ids)
         if "periodic" in reasons or "initial" in reasons:
             self.last_t = tick.t_s

@@ -5,12 +5,18 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
-from uavrelay.tools.bench import mpc, planner, propagation, service, topology
+from uavrelay.tools.bench import mpc, planner, planner_corpus, propagation, service, service_corpus, topology
 from uavrelay.tools.bench import run as run_bench
 from uavrelay.tools.bench.common import format_table, report, write_whole
 
+CORPUS_BENCHES: dict[str, Callable[..., list[dict[str, Any]]]] = {
+    "planner": planner_corpus.run,
+    "service": service_corpus.run,
+}
 BENCHES = {
     "propagation": propagation.run,
     "mpc": mpc.run,
@@ -28,6 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=int, default=5, help="timed repeats per case")
     p.add_argument("--quick", action="store_true", help="tiny sizes: checks the plumbing, not the speed")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON report to this file (whole)")
+    p.add_argument("--corpus", action="store_true", help="planner, service: over scenarios/corpus (roadmap)")
+    p.add_argument("--scenario", action="append", default=None, help="with --corpus: only this one (repeat)")
     p.add_argument(
         "--first-seed", type=int, default=1, help="service: the first of the --runs seeds (held-out seeds)"
     )
@@ -35,9 +43,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def main(args: argparse.Namespace) -> int:
     """Run the benchmark; JSON on stdout with --json, else a table."""
-    extra = {"first_seed": args.first_seed} if args.name == "service" else {}
-    results = BENCHES[args.name](runs=args.runs, quick=args.quick, **extra)
-    rep = report(args.name, results, quick=bool(args.quick))
+    extra: dict[str, Any] = {"first_seed": args.first_seed} if args.name == "service" else {}
+    fn = BENCHES[args.name]
+    if args.corpus:
+        if args.name not in CORPUS_BENCHES:
+            print(f"uavrelay bench: --corpus is for {', '.join(sorted(CORPUS_BENCHES))}", file=sys.stderr)
+            return 2
+        fn = CORPUS_BENCHES[args.name]
+        extra["names"] = args.scenario
+    results = fn(runs=args.runs, quick=args.quick, **extra)
+    rep = report(args.name + (" --corpus" if args.corpus else ""), results, quick=bool(args.quick))
     if args.out is not None:
         write_whole(args.out, json.dumps(rep, indent=1) + "\n")
     print(json.dumps(rep, indent=1) if args.json else format_table(rep))

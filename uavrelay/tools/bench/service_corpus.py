@@ -1,0 +1,127 @@
+"""`uavrelay bench service --corpus`: service of the corpus scenarios under the roadmap planner (lockstep).
+
+Each scenario runs as processes (the launcher, lockstep, no recording) with
+``reconfiguration.planner = "roadmap"`` and seeds first_seed … first_seed + runs − 1, for its own
+duration (600–900 s: far targets can be reached). One row per scenario and seed:
+
+- ``bound_k``: the placement bound's k_l per target (docs/results/bound.json, worst over the track);
+- ``planner_relays`` / ``planner_fewest``: the relays of each target's primary chain in the ground
+  station's last plan, and k_l on the hop graph at that plan (its log's topology reasons);
+- ``served_after_first``: per target, the fraction of ticks served after its first service;
+- ``first_over_straight``: first service time over the straight-flight bound;
+- ``outage_after_events``: per event (kind, t, UAV), seconds until each target is served again.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from uavrelay.tools.bench.common import summary
+from uavrelay.tools.bench.service import with_seed
+from uavrelay.tools.launcher import run as launch_run
+
+ROOT = Path(__file__).resolve().parents[3]
+CORPUS = ROOT / "scenarios" / "corpus"
+BOUND = ROOT / "docs" / "results" / "bound.json"
+QUICK = ("ridges_ne_m4",)
+_NOTE = re.compile(r"roadmap: relays (\[[^\]]*\]), fewest (\[[^\]]*\])")
+
+
+def with_roadmap(text: str) -> str:
+    """A scenario's TOML text with reconfiguration.planner = "roadmap" (the table added if missing)."""
+    if re.search(r"(?m)^\[reconfiguration\]", text):
+        return re.sub(
+            r"(?m)^\[reconfiguration\]\s*\n", '[reconfiguration]\nplanner = "roadmap"\n', text, count=1
+        )
+    return text.rstrip("\n") + '\n\n[reconfiguration]\nplanner = "roadmap"\n'
+
+
+def bound_k() -> dict[str, list[int | None]]:
+    """Per scenario, the bound's k_l per target (empty without docs/results/bound.json)."""
+    if not BOUND.is_file():
+        return {}
+    out: dict[str, list[int | None]] = {}
+    for r in json.loads(BOUND.read_text()).get("results", []):
+        if isinstance(r.get("targets"), list) and "@" in r.get("case", ""):
+            out[r["case"].split(" @")[0]] = [t.get("k") for t in r["targets"]]
+    return out
+
+
+def planner_figures(summ: dict[str, Any]) -> tuple[list[int] | None, list[int | None] | None]:
+    """The last plan's relays and fewest per target, from the topology reasons in summary.json."""
+    found = _NOTE.findall(" ".join(str(r.get("reason", "")) for r in summ.get("reconfigurations", [])))
+    if not found:
+        return None, None
+    relays, fewest = found[-1]
+    return json.loads(relays), json.loads(fewest.replace("None", "null"))
+
+
+def run_one(path: Path, seed: int, duration: float | None = None) -> dict[str, Any]:
+    """Run one corpus scenario (roadmap planner, lockstep) with a seed: its summary.json and plan figures."""
+    with tempfile.TemporaryDirectory(prefix="uavrelay-bench-") as d:
+        scn = Path(d) / path.name
+        scn.write_text(with_roadmap(with_seed(path.read_text(), seed)))
+        out = Path(d) / "run"
+        if launch_run(scn, out, "lockstep", None, duration, quiet=True, recording=False) != 0:
+            raise RuntimeError(f"{path.stem} seed {seed} failed (logs were in {out / 'logs'})")
+        summ = dict(json.loads((out / "summary.json").read_text()))
+        relays, fewest = planner_figures(summ)
+    summ["planner_relays"], summ["planner_fewest"] = relays, fewest
+    return summ
+
+
+def _targets(summ: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
+    """The summary's targets as (name, record), in order."""
+    t = summ["targets"]
+    return list(t.items()) if isinstance(t, dict) else [(str(i), r) for i, r in enumerate(t)]
+
+
+def run(
+    runs: int = 5, quick: bool = False, first_seed: int = 1, names: list[str] | None = None
+) -> list[dict[str, Any]]:
+    """One row per scenario and seed (quick: one short run of a small scenario)."""
+    files = sorted(CORPUS.glob("*.toml"))
+    want = list(QUICK) if quick and names is None else names
+    files = [f for f in files if want is None or f.stem in want]
+    seeds = [first_seed] if quick else list(range(first_seed, first_seed + max(1, runs)))
+    kb = bound_k()
+    out: list[dict[str, Any]] = []
+    for f in files:
+        for seed in seeds:
+            summ = run_one(f, seed, 60.0 if quick else None)
+            tg = _targets(summ)
+            frac = [r.get("served_fraction_since_first") or 0.0 for _, r in tg]
+            ratio = [
+                r["first_served_t"] / r["straight_flight_s"]
+                if r.get("first_served_t") is not None and r.get("straight_flight_s")
+                else None
+                for _, r in tg
+            ]
+            events = [
+                {"kind": e["kind"], "t": e["t"], "uav": e.get("uav"), "outage_s": e.get("outage_s")}
+                for e in summ.get("events", [])
+                if e.get("kind") in ("uav_lost", "uav_joins")
+            ]
+            out.append(
+                summary(
+                    f"{f.stem}/seed {seed}",
+                    "served_after_first_min",
+                    "fraction",
+                    [min(frac) if frac else 0.0],
+                    seed=seed,
+                    targets=[n for n, _ in tg],
+                    bound_k=kb.get(f.stem),
+                    planner_relays=summ.get("planner_relays"),
+                    planner_fewest=summ.get("planner_fewest"),
+                    served_after_first=[round(x, 3) for x in frac],
+                    first_over_straight=[None if x is None else round(x, 3) for x in ratio],
+                    outage_after_events=events,
+                    duration_s=summ.get("duration_s"),
+                    wall_s=summ.get("wall_s"),
+                )
+            )
+    return out
