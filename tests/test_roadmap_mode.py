@@ -1,0 +1,114 @@
+"""The roadmap mode on a corpus scenario: slots and owners, moving targets' loss columns, the agents' rule."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from system_util import ROOT
+
+from agents.__main__ import goals_from_topology
+from ground_station.roadmap_mode import RoadmapMode
+from uavrelay.messages import Tick, TopologyMsg
+from uavrelay.runtime import build_world
+from uavrelay.scenario import Scenario, load_scenario
+
+SCENARIO = ROOT / "scenarios" / "corpus" / "ridges_ne_m4.toml"
+
+
+@pytest.fixture(scope="module")
+def mode(tmp_path_factory: pytest.TempPathFactory) -> tuple[Scenario, RoadmapMode, list[int]]:
+    """A warm roadmap mode (its static losses computed into a fresh cache folder) and its loss calls."""
+    scn = load_scenario(SCENARIO)
+    rc = dataclasses.replace(scn.reconfiguration, planner="roadmap")
+    scn = dataclasses.replace(scn, reconfiguration=rc)
+    model = build_world(scn).model
+    rm = RoadmapMode(scn, model, tmp_path_factory.mktemp("cache"))
+    assert not rm.cached()
+    assert rm.warm_up() and rm.ready and not rm.cache_hit
+    assert RoadmapMode(scn, model, rm.cache_dir).cached()
+    calls: list[int] = []
+
+    class Counted:
+        """The model, counting the links of each loss call."""
+
+        def loss_db(self, tx: Any, rx: Any) -> Any:
+            calls.append(len(tx))
+            return model.loss_db(tx, rx)
+
+    rm.model = Counted()  # type: ignore[assignment]
+    return scn, rm, calls
+
+
+def _tick(scn: Scenario, pos: dict[int, np.ndarray]) -> Tick:
+    return Tick(
+        k=0,
+        t_s=0.0,
+        live=sorted(pos),
+        states={str(u): {"pos": p.tolist(), "vel": [0.0, 0.0, 0.0]} for u, p in pos.items()},
+        targets_enu_m=[list(t.start_enu_m) for t in scn.targets],
+        measured_db={},
+        final=False,
+        topology_version=0,
+    )
+
+
+def test_a_plan_gives_each_relay_one_uav_and_a_slot_on_the_lattice(
+    mode: tuple[Scenario, RoadmapMode, list[int]],
+) -> None:
+    scn, rm, _ = mode
+    assert rm.core is not None
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
+    fleet = rm.plan_for(sorted(pos), pos, tg, tg, None)
+    relays = fleet.plan.relays
+    assert sorted(fleet.owner) == sorted(relays)
+    assert len(set(fleet.owner.values())) == len(relays)  # one UAV per relay
+    for c, u in fleet.owner.items():
+        assert np.allclose(fleet.slots[u], rm.core.points[c])
+    for cs, us in zip(fleet.plan.chains, fleet.chains_uav, strict=True):
+        assert [tuple(fleet.owner[v] for v in c) for c in cs] == list(us)
+    again = rm.plan_for(sorted(pos), pos, tg, tg, fleet)
+    assert again.owner == fleet.owner  # nothing changed: every UAV keeps its slot
+
+
+def test_only_a_moving_target_s_column_is_recomputed(mode: tuple[Scenario, RoadmapMode, list[int]]) -> None:
+    scn, rm, calls = mode
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
+    rm.plan_for(sorted(pos), pos, tg, tg, None)
+    calls.clear()
+    moved = [tg[0], tg[1] + np.array([240.0, 0.0, 0.0])]
+    rm.plan_for(sorted(pos), pos, moved, moved, None)
+    assert rm.core is not None
+    assert len(calls) == 1  # one batched call: the moved target's candidates
+    assert 0 < calls[0] < rm.core.points.shape[0]
+
+
+def test_the_interim_rule_holds_each_uav_at_a_safe_height(
+    mode: tuple[Scenario, RoadmapMode, list[int]],
+) -> None:
+    scn, rm, _ = mode
+    low = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) - np.array([0.0, 0.0, 400.0]) for u in scn.uavs}
+    rm.held_slots = {}
+    slots = rm.interim(_tick(scn, low), sorted(low))
+    assert sorted(slots) == sorted(low)
+    for u, s in slots.items():
+        ground = float(rm.site.height_bilinear_enu(np.array([s[0]]), np.array([s[1]]))[0])
+        assert s[2] >= ground + scn.airspace.clearance_m
+        assert s[:2] == pytest.approx(tuple(low[u][:2]))
+
+
+def test_an_agent_with_a_slot_and_no_path_flies_to_it_alone(tmp_path: Path) -> None:
+    scn = load_scenario(SCENARIO)
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tick = _tick(scn, pos)
+    common: dict[str, Any] = dict(version=1, t_s=0.0, k=0, reason="interim", base_uavs=[], edges=[])
+    common |= dict(target_of={}, paths=[], objective=0.0, unserved=[0, 1], uavs=sorted(pos), pending=[])
+    held = TopologyMsg(**common, slots={"1": [0.0, 0.0, 700.0]})
+    assert goals_from_topology(scn, 1, held, tick) == []  # no standby goal: the slot alone
+    bare = TopologyMsg(**common, slots={})
+    assert goals_from_topology(scn, 1, bare, tick)  # without a slot it stands by as before

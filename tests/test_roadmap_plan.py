@@ -1,0 +1,189 @@
+"""The roadmap planner's core (ground_station.roadmap_plan) on random hop graphs, against brute force."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from ground_station.roadmap import HopGraph, widest_chain
+from ground_station.roadmap_plan import RoadmapCore, RoadmapPlan, TargetHopSet
+
+
+def grid_graph(nx: int, ny: int, seed: int, keep: float = 0.9) -> tuple[HopGraph, np.ndarray]:
+    """Candidates on an nx × ny grid (step 300 m) with hops between neighbours (8-neighbourhood).
+
+    Random margins 0–5 dB; each hop kept with probability `keep`; the base hops to column 0.
+    """
+    rng = np.random.default_rng(seed)
+    pts = np.array([[300.0 * i, 300.0 * j, 500.0] for i in range(nx) for j in range(ny)])
+    n = len(pts)
+    rows, cols, vals = [], [], []
+    for a, b in itertools.combinations(range(n), 2):
+        if np.max(np.abs(pts[a, :2] - pts[b, :2])) <= 300.0 + 1e-6 and rng.random() < keep:
+            m = rng.uniform(0.0, 5.0)
+            rows += [a, b]
+            cols += [b, a]
+            vals += [m + 1.0, m + 1.0]
+    adj = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    base = np.array([j for j in range(ny)], dtype=np.int64)  # column i = 0
+    return HopGraph(n, 3.0, adj, base, rng.uniform(0.0, 5.0, base.size)), pts
+
+
+def column_target(pts: np.ndarray, i: int, j0: int, j1: int, seed: int) -> TargetHopSet:
+    """A target reached from the grid column i, rows j0..j1."""
+    rng = np.random.default_rng(seed)
+    idx = np.flatnonzero(
+        (np.isclose(pts[:, 0], 300.0 * i)) & (pts[:, 1] >= 300.0 * j0) & (pts[:, 1] <= 300.0 * j1)
+    )
+    return TargetHopSet(idx.astype(np.int64), rng.uniform(0.0, 5.0, idx.size))
+
+
+def check_chain(core: RoadmapCore, chain: tuple[int, ...], tgt: TargetHopSet) -> None:
+    """Every hop of the chain holds on the graph: base → first, relay → relay, last → target."""
+    assert chain[0] in set(core.graph.base_idx.tolist())
+    for a, b in itertools.pairwise(chain):
+        assert core.graph.adj[a, b] > 0, f"hop {a}–{b} is not in the hop graph"
+    assert chain[-1] in set(tgt.idx.tolist())
+    assert len(set(chain)) == len(chain)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_a_lone_target_gets_its_fewest_relays_and_the_widest_chain(seed: int) -> None:
+    graph, pts = grid_graph(7, 5, seed)
+    core = RoadmapCore(graph, pts, 100.0)
+    tgt = column_target(pts, 6, 1, 3, seed)
+    plan = core.plan([tgt], budget=20, redundancy=False)
+    k = plan.fewest[0]
+    assert k is not None and k >= 6  # the grid is 7 columns wide: at least one relay per column
+    (chain,) = plan.chains[0]
+    check_chain(core, chain, tgt)
+    assert len(chain) == k
+    ref = widest_chain(graph, core.d_base, tgt.idx, tgt.margin_db, k)
+    assert ref is not None
+    assert plan.margins_db[0][0] == pytest.approx(ref.margin_db)
+    assert core.chain_margin(chain, tgt) == pytest.approx(plan.margins_db[0][0])
+
+
+def brute_fewest(core: RoadmapCore, tgt: TargetHopSet, k_max: int) -> int | None:
+    """Fewest relays by breadth-first expansion of explicit paths (small graphs only)."""
+    adj = core.graph.adj
+    ends = set(tgt.idx.tolist())
+    layer = {(int(v),) for v in core.graph.base_idx}
+    for k in range(1, k_max + 1):
+        if any(p[-1] in ends for p in layer):
+            return k
+        layer = {(*p, int(w)) for p in layer for w in adj[p[-1]].indices if int(w) not in p}
+    return None
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fewest_relays_match_brute_force(seed: int) -> None:
+    graph, pts = grid_graph(5, 3, seed, keep=0.6)
+    core = RoadmapCore(graph, pts, 100.0)
+    tgt = column_target(pts, 4, 0, 2, seed)
+    assert core.plan([tgt], 10).fewest[0] == brute_fewest(core, tgt, 8)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_every_chain_holds_on_the_graph_and_keeps_within_one_of_its_fewest(seed: int) -> None:
+    graph, pts = grid_graph(9, 9, seed)
+    core = RoadmapCore(graph, pts, 100.0)
+    targets = [column_target(pts, i, j, j + 1, seed + i) for i, j in ((4, 0), (8, 6), (6, 3), (8, 0))]
+    plan = core.plan(targets, budget=40)
+    used: dict[int, tuple[int, ...]] = {}
+    for l, cs in enumerate(plan.chains):
+        assert cs, f"target {l} unserved with 40 UAVs"
+        k = plan.fewest[l]
+        assert k is not None
+        for c in cs:
+            check_chain(core, c, targets[l])
+            assert len(c) <= k + 1
+            for i, v in enumerate(c):  # a shared relay has one prefix: the chains form a tree
+                assert used.setdefault(v, c[: i + 1]) == c[: i + 1]
+    ends = [c[-1] for cs in plan.chains for c in cs]
+    assert len(ends) == len(set(ends))  # ξ is single-valued
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_spare_uavs_give_a_second_disjoint_chain(seed: int) -> None:
+    graph, pts = grid_graph(6, 6, seed)
+    core = RoadmapCore(graph, pts, 100.0)
+    tgt = column_target(pts, 5, 0, 5, seed)
+    plan = core.plan([tgt], budget=30)
+    assert len(plan.chains[0]) == 2
+    first, second = plan.chains[0]
+    check_chain(core, second, tgt)
+    assert not set(first) & set(second)
+    k = plan.fewest[0]
+    assert k is not None and len(second) <= k + 1
+    alone = core.plan([tgt], budget=30, redundancy=False)
+    assert len(alone.chains[0]) == 1
+
+
+def test_a_short_fleet_serves_the_targets_with_fewest_relays_first() -> None:
+    graph, pts = grid_graph(9, 3, 0, keep=1.0)
+    core = RoadmapCore(graph, pts, 100.0)
+    near, far = column_target(pts, 2, 0, 0, 1), column_target(pts, 8, 2, 2, 2)
+    plan = core.plan([far, near], budget=5, redundancy=False, share=False)
+    assert plan.order == (1, 0)
+    assert plan.chains[1] and not plan.chains[0]  # the far one needs 9 relays: not served, not half-served
+    assert len(plan.relays) == len(plan.chains[1][0]) <= 5
+
+
+def test_a_shared_tree_saves_uavs() -> None:
+    graph, pts = grid_graph(9, 3, 0, keep=1.0)
+    core = RoadmapCore(graph, pts, 100.0)
+    a, b = column_target(pts, 8, 0, 0, 1), column_target(pts, 8, 2, 2, 2)
+    shared = core.plan([a, b], budget=30, redundancy=False)
+    apart = core.plan([a, b], budget=30, redundancy=False, share=False)
+    assert len(shared.relays) < len(apart.relays)
+    for l, t in enumerate((a, b)):
+        k = shared.fewest[l]
+        assert k is not None and len(shared.chains[l][0]) <= k + 1
+        check_chain(core, shared.chains[l][0], t)
+
+
+def test_a_valid_previous_chain_is_kept() -> None:
+    graph, pts = grid_graph(7, 5, 3)
+    core = RoadmapCore(graph, pts, 100.0)
+    tgt = column_target(pts, 6, 0, 4, 3)
+    first = core.plan([tgt], budget=20, redundancy=False)
+    again = core.plan([tgt], budget=20, previous=first, redundancy=False)
+    assert again.chains == first.chains
+    # a previous chain that no longer reaches the target keeps its longest valid prefix
+    moved = TargetHopSet(
+        tgt.idx[tgt.idx != first.chains[0][0][-1]], tgt.margin_db[tgt.idx != first.chains[0][0][-1]]
+    )
+    if moved.idx.size:
+        third = core.plan([moved], budget=20, previous=first, redundancy=False)
+        check_chain(core, third.chains[0][0], moved)
+
+
+@pytest.mark.parametrize("n_targets", [1, 2, 4, 6])
+def test_the_planner_calls_grow_linearly_with_targets_and_not_with_the_fleet(n_targets: int) -> None:
+    graph, pts = grid_graph(10, 10, 5)
+    rng = np.random.default_rng(n_targets)
+    targets = [
+        column_target(pts, int(rng.integers(3, 10)), j, j + 1, j) for j in rng.integers(0, 8, n_targets)
+    ]
+    calls = []
+    for budget in (4, 8, 16, 32):
+        core = RoadmapCore(graph, pts, 100.0)
+        base_bfs = core.counts.bfs
+        core.plan(targets, budget)
+        calls.append((core.counts.bfs - base_bfs, core.counts.bottleneck))
+    for bfs, bottleneck in calls:
+        # per target: one search for its chain and one for its second chain; a few bottleneck searches each
+        assert bfs <= 2 * n_targets
+        assert bottleneck <= 2 * 3 * n_targets
+
+
+def test_an_empty_target_hop_set_is_unserved() -> None:
+    graph, pts = grid_graph(4, 4, 0)
+    core = RoadmapCore(graph, pts, 100.0)
+    plan = core.plan([TargetHopSet(np.zeros(0, dtype=np.int64), np.zeros(0))], budget=8)
+    assert plan.fewest == (None,) and plan.chains == ((),)
+    assert isinstance(plan, RoadmapPlan) and plan.relays == []
