@@ -150,12 +150,25 @@ class RoadmapCore:
         hit = np.flatnonzero(tgt.idx == chain[-1])
         return min(self.prefix_margin(chain), float(tgt.margin_db[hit[0]]) if hit.size else -np.inf)
 
+    def _towards(self, d_t: IntArray, n_max: int) -> tuple[IntArray, IntArray, FloatArray]:
+        """The hops (u, v, margin) one relay closer to the target (D_target(u) = D_target(v) + 1 ≤ n_max)."""
+        on = (d_t >= 1) & (d_t <= n_max)
+        sel = on[self.rows] & on[self.cols] & (d_t[self.rows] == d_t[self.cols] + 1)
+        return self.rows[sel], self.cols[sel], self.edge_margin[sel]
+
     def _layered(
-        self, first: IntArray, first_val: FloatArray, d_t: IntArray, n: int, tgt_margin: FloatArray
+        self,
+        first: IntArray,
+        first_val: FloatArray,
+        d_t: IntArray,
+        n: int,
+        tgt_margin: FloatArray,
+        edges: tuple[IntArray, IntArray, FloatArray],
     ) -> tuple[Nodes, float] | None:
         """Widest path of n relays from the first layer (nodes with D_target = n) to a target hop.
 
         Layer h holds nodes with D_target = n − h + 1; best[v] = max over u of min(best[u], m(u, v)).
+        `edges`: the hops one relay closer to the target (``_towards``, for D_target ≤ n at least).
         """
         self.counts.bottleneck += 1
         best = np.full(self.graph.n, -np.inf)
@@ -164,9 +177,9 @@ class RoadmapCore:
         if not ok.any():
             return None
         np.maximum.at(best, first[ok], first_val[ok])
-        on = (d_t >= 1) & (d_t <= n)
-        sel = on[self.rows] & on[self.cols] & (d_t[self.rows] == d_t[self.cols] + 1)
-        r, c, m = self.rows[sel], self.cols[sel], self.edge_margin[sel]
+        r, c, m = edges
+        keep = d_t[r] <= n
+        r, c, m = r[keep], c[keep], m[keep]
         for h in range(2, n + 1):
             e = d_t[r] == n - h + 2
             rows, cols = r[e], c[e]
@@ -235,6 +248,7 @@ class RoadmapCore:
         tgt_margin = np.full(self.graph.n, -np.inf)
         tgt_margin[tgt.idx] = tgt.margin_db
         found: list[tuple[tuple[int, int, float], Nodes, float, int]] = []
+        edges: tuple[IntArray, IntArray, FloatArray] | None = None
         for opt, n in opts[:TOP_OPTIONS]:
             if n == 0:
                 nodes, margin = opt.prefix, min(opt.margin_db, float(tgt_margin[opt.prefix[-1]]))
@@ -247,7 +261,8 @@ class RoadmapCore:
                 else:
                     first = self.graph.base_idx[allowed[self.graph.base_idx]]
                     val = self.base_margin[first]
-                got = self._layered(first, val, d_t, n, tgt_margin)
+                edges = edges if edges is not None else self._towards(d_t, k + 1)
+                got = self._layered(first, val, d_t, n, tgt_margin, edges)
                 if got is None:
                     continue
                 nodes, margin = opt.prefix + got[0], min(opt.margin_db, got[1])
