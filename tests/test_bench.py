@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 from conftest import require_splat
@@ -62,3 +63,38 @@ def test_planner_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
     cases = {r["case"]: r for r in rep["results"]}
     assert set(cases) == {f"paper_scenario{i}/{c}" for i in (1, 2) for c in ("warm-up", "re-plan")}
     assert all(r["unit"] == "s" and 0 < r["min"] <= r["median"] <= r["max"] for r in cases.values())
+
+
+def test_planner_corpus_bench_json_schema(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Plumbing only (one small corpus scenario): first plan cold and warm, re-plans with p95."""
+    monkeypatch.setenv("UAVRELAY_ROADMAP_CACHE", str(tmp_path / "cache"))
+    assert main(["bench", "planner", "--corpus", "--json", "--quick", "--out", str(tmp_path / "p.json")]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["bench"] == "planner --corpus" and rep["cpu"]
+    assert json.loads((tmp_path / "p.json").read_text()) == rep
+    rows = {r["metric"]: r for r in rep["results"]}
+    assert set(rows) == {"first_plan_cold_cache_s", "first_plan_warm_cache_s", "replan_s"}
+    assert rows["first_plan_warm_cache_s"]["cache_hit"] is True  # the cold run filled the cache
+    rp = rows["replan_s"]
+    assert "p95" in rp and rp["replans"] >= 10 and rp["uavs"] == 4 and rp["targets"] == 2
+    assert all(r <= (f or 0) + 1 for r, f in zip(rp["relays"], rp["fewest"], strict=True))
+
+
+def test_service_corpus_bench_json_schema(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Plumbing only (one seed, 60 s of a small corpus scenario): one row with the per-target figures."""
+    monkeypatch.setenv("UAVRELAY_ROADMAP_CACHE", str(tmp_path / "cache"))
+    assert main(["bench", "service", "--corpus", "--json", "--quick", "--first-seed", "9"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    (row,) = rep["results"]
+    assert row["case"] == "ridges_ne_m4/seed 9" and row["seed"] == 9 and row["targets"] == ["T1", "T2"]
+    assert len(row["served_after_first"]) == 2 and len(row["first_over_straight"]) == 2
+    assert row["planner_relays"] is not None and row["duration_s"] == 60.0
+
+
+def test_corpus_flag_is_refused_for_other_benches(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "mpc", "--corpus", "--quick"]) == 2
+    assert "--corpus is for" in capsys.readouterr().err

@@ -101,6 +101,8 @@ def run(
                 summary(case, "first_plan_cold_cache_s", "s", [t_cold], cache="cold (empty folder)")
             )
         warm = []
+        if not RoadmapMode(scn, build_world(scn).model, default_cache_dir()).cached():
+            first_plan(scn, default_cache_dir())  # untimed: it fills the cache folder
         for _ in range(1 if quick else max(1, runs)):
             t_warm, mode, plan, sim = first_plan(scn, default_cache_dir())
             warm.append(t_warm)

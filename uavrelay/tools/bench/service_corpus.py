@@ -2,7 +2,8 @@
 
 Each scenario runs as processes (the launcher, lockstep, no recording) with
 ``reconfiguration.planner = "roadmap"`` and seeds first_seed … first_seed + runs − 1, for its own
-duration (600–900 s: far targets can be reached). One row per scenario and seed:
+duration (600–900 s: far targets can be reached); the static losses are cached first, so the ground
+station plans before tick 0 and a run is the same for a seed. One row per scenario and seed:
 
 - ``bound_k``: the placement bound's k_l per target (docs/results/bound.json, worst over the track);
 - ``planner_relays`` / ``planner_fewest``: the relays of each target's primary chain in the ground
@@ -60,6 +61,26 @@ def planner_figures(summ: dict[str, Any]) -> tuple[list[int] | None, list[int | 
     return json.loads(relays), json.loads(fewest.replace("None", "null"))
 
 
+def fill_cache(path: Path) -> None:
+    """Compute the scenario's static losses into the ground station's cache folder if missing.
+
+    With them cached, the ground station plans before tick 0 and a lockstep run is the same for a seed.
+    """
+    import dataclasses
+
+    from ground_station.roadmap_mode import RoadmapMode
+    from uavrelay.runtime import build_world
+    from uavrelay.scenario import load_scenario
+
+    scn = load_scenario(path)
+    scn = dataclasses.replace(
+        scn, reconfiguration=dataclasses.replace(scn.reconfiguration, planner="roadmap")
+    )
+    mode = RoadmapMode(scn, build_world(scn).model)
+    if not mode.cached():
+        mode.warm_up()
+
+
 def run_one(path: Path, seed: int, duration: float | None = None) -> dict[str, Any]:
     """Run one corpus scenario (roadmap planner, lockstep) with a seed: its summary.json and plan figures."""
     with tempfile.TemporaryDirectory(prefix="uavrelay-bench-") as d:
@@ -91,6 +112,7 @@ def run(
     kb = bound_k()
     out: list[dict[str, Any]] = []
     for f in files:
+        fill_cache(f)
         for seed in seeds:
             summ = run_one(f, seed, 60.0 if quick else None)
             tg = _targets(summ)
