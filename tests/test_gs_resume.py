@@ -13,13 +13,13 @@ from pathlib import Path
 
 import pytest
 from system_util import ROOT
-from uavrelay.launcher import Launch, free_port, start_router, stop_all
 
 from ground_station.service import GroundStation
 from splat.pathloss import PathLossModel
 from uavrelay.messages import Tick, TopologyMsg
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
+from uavrelay.tools.launcher import Launch, free_port, start_router, stop_all
 
 SCENARIO = ROOT / "scenarios" / "paper_scenario1.toml"
 POS = {
