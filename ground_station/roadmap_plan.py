@@ -16,7 +16,7 @@ The rule (``RoadmapCore.plan``):
    of the previous chain, then the widest (largest weakest-hop margin). New relays keep ``sep_m``
    from every placed one (two UAVs never share a point).
 3. **Redundancy**: UAVs left over give targets a second chain disjoint from every other relay (of at
-   most k_l + 1 relays), the weakest target (smallest margin) first.
+   most k_l + 1 relays): first the targets that had one, then the weakest (smallest margin) first.
 """
 
 from __future__ import annotations
@@ -199,10 +199,16 @@ class RoadmapCore:
         return tuple(reversed(path)), float(score[v])
 
     def _options(
-        self, st: _State, d_t: IntArray, tgt: TargetHopSet, k: int, old: Nodes, share: bool
+        self,
+        st: _State,
+        allowed: BoolArray,
+        d_t: IntArray,
+        tgt: TargetHopSet,
+        k: int,
+        old: Nodes,
+        share: bool,
     ) -> list[tuple[_Option, int]]:
         """Starts for a chain and the relays each adds after its prefix (all within k + 1 relays)."""
-        allowed = ~st.blocked
         out: list[tuple[_Option, int]] = []
         fb = self.graph.base_idx[allowed[self.graph.base_idx] & (d_t[self.graph.base_idx] >= 1)]
         if fb.size:
@@ -235,12 +241,24 @@ class RoadmapCore:
         return [(o, n) for o, n in out if len(o.prefix) + n <= k + 1 and len(o.prefix) + n > 0]
 
     def _chain(
-        self, st: _State, tgt: TargetHopSet, k: int, old: Nodes, share: bool
+        self, st: _State, tgt: TargetHopSet, k: int, old: Nodes, share: bool, avoid: BoolArray | None = None
     ) -> tuple[Nodes, float, int] | None:
-        """The best chain for a target now: (nodes, margin, new relays), or None if none fits."""
-        allowed = ~st.blocked
+        """The best chain for a target now: (nodes, margin, new relays), or None if none fits.
+
+        New relays stay off `avoid` (other targets' previous chains) if a chain can; else it is ignored.
+        """
+        if avoid is not None:
+            kept = self._chain_in(st, ~(st.blocked | avoid), tgt, k, old, share)
+            if kept is not None:
+                return kept
+        return self._chain_in(st, ~st.blocked, tgt, k, old, share)
+
+    def _chain_in(
+        self, st: _State, allowed: BoolArray, tgt: TargetHopSet, k: int, old: Nodes, share: bool
+    ) -> tuple[Nodes, float, int] | None:
+        """_chain with new relays among the allowed candidates."""
         d_t = self.bfs(tgt.idx, allowed, k + 1)
-        opts = self._options(st, d_t, tgt, k, old, share)
+        opts = self._options(st, allowed, d_t, tgt, k, old, share)
         opts = [(o, n) for o, n in opts if o.new + n <= st.left]
         if not opts:
             return None
@@ -273,6 +291,15 @@ class RoadmapCore:
         _, nodes, margin, new = min(found, key=lambda f: f[0])
         return nodes, margin, new
 
+    def _near(self, chains: Sequence[Nodes]) -> BoolArray:
+        """Candidates within sep_m of the chains' relays."""
+        out = np.zeros(self.graph.n, dtype=bool)
+        for c in chains:
+            for v in c:
+                out[self.tree.query_ball_point(self.points[v], self.sep_m)] = True
+                out[v] = True
+        return out
+
     def _place(self, st: _State, chain: Nodes) -> None:
         """Take a chain's relays: mark them used, block candidates within sep_m, its end talks to a target."""
         for i, v in enumerate(chain):
@@ -304,20 +331,34 @@ class RoadmapCore:
                 return ()
             return previous.chains[l][i]
 
+        mine = [
+            self._near(previous.chains[l]) if previous and l < len(previous.chains) else None
+            for l in range(n_t)
+        ]
+
+        def others(l: int) -> BoolArray | None:
+            """Candidates near other targets' previous chains (and not near l's own)."""
+            near = [m for j, m in enumerate(mine) if j != l and m is not None]
+            if not near:
+                return None
+            out = np.logical_or.reduce(near)
+            return out & ~mine[l] if mine[l] is not None else out
+
         for l in order:
             k = fewest[l]
             if k is None:
                 continue
-            got = self._chain(st, hops[l], k, old(l, 0), share)
+            got = self._chain(st, hops[l], k, old(l, 0), share, others(l))
             if got is not None:
                 self._place(st, got[0])
                 chains[l].append(got[0])
                 margins[l].append(got[1])
         if redundancy:
-            for l in sorted((l for l in order if chains[l]), key=lambda l: (margins[l][0], l)):
+            # targets that had a second chain keep it first (stability), then the weakest first
+            for l in sorted((l for l in order if chains[l]), key=lambda l: (not old(l, 1), margins[l][0], l)):
                 k = fewest[l]
                 assert k is not None
-                got = self._chain(st, hops[l], k, old(l, 1), share=False) if st.left > 0 else None
+                got = self._chain(st, hops[l], k, old(l, 1), False, others(l)) if st.left > 0 else None
                 if got is not None:
                     self._place(st, got[0])
                     chains[l].append(got[0])
