@@ -341,8 +341,9 @@ class RoadmapCore:
             near = [m for j, m in enumerate(mine) if j != l and m is not None]
             if not near:
                 return None
-            out = np.logical_or.reduce(near)
-            return out & ~mine[l] if mine[l] is not None else out
+            out: BoolArray = np.logical_or.reduce(near)
+            own = mine[l]
+            return out & ~own if own is not None else out
 
         for l in order:
             k = fewest[l]

@@ -61,6 +61,41 @@ def planner_figures(summ: dict[str, Any]) -> tuple[list[int] | None, list[int | 
     return json.loads(relays), json.loads(fewest.replace("None", "null"))
 
 
+def fewest_over_track(path: Path) -> list[int | None]:
+    """The bound's k_l per target (worst over the track, sampled every 60 s; None: unreachable).
+
+    Computed on the roadmap (cached static losses) as `uavrelay bound` does, for scenarios whose
+    bound.json rows lack the per-target figures.
+    """
+    import dataclasses
+
+    import numpy as np
+
+    from ground_station.roadmap import fewest_relays
+    from ground_station.roadmap_mode import RoadmapMode
+    from uavrelay.runtime import build_world
+    from uavrelay.scenario import load_scenario
+    from uavrelay.tools.bound.compute import target_at, track_times
+
+    scn = load_scenario(path)
+    scn = dataclasses.replace(
+        scn, reconfiguration=dataclasses.replace(scn.reconfiguration, planner="roadmap")
+    )
+    mode = RoadmapMode(scn, build_world(scn).model)
+    mode.warm_up()
+    assert mode.core is not None
+    out: list[int | None] = []
+    for l, t in enumerate(scn.targets):
+        ks = []
+        for t_s in track_times(scn, 60.0):
+            idx, _ = mode.target_hops(
+                l, np.asarray(target_at(scn, l, t_s if any(t.velocity_enu_mps) else 0.0))
+            )
+            ks.append(fewest_relays(mode.core.d_base, idx, False))
+        out.append(None if any(k is None for k in ks) else max(k for k in ks if k is not None))
+    return out
+
+
 def fill_cache(path: Path) -> None:
     """Compute the scenario's static losses into the ground station's cache folder if missing.
 
@@ -136,7 +171,7 @@ def run(
                     [min(frac) if frac else 0.0],
                     seed=seed,
                     targets=[n for n, _ in tg],
-                    bound_k=kb.get(f.stem),
+                    bound_k=kb.get(f.stem) or fewest_over_track(f),
                     planner_relays=summ.get("planner_relays"),
                     planner_fewest=summ.get("planner_fewest"),
                     served_after_first=[round(x, 3) for x in frac],
