@@ -22,6 +22,7 @@ from ground_station.admission import Key
 from ground_station.chain_mode import ChainMode
 from ground_station.model import LossTable, Topology, loss_table
 from ground_station.reconfigure import reconfigure
+from ground_station.roadmap_mode import RoadmapMode
 from splat.pathloss import PathLossModel
 from uavrelay.limits import chain_hops, link_name
 from uavrelay.messages import Tick, TopologyMsg
@@ -43,10 +44,13 @@ def to_message(
     reason: str,
     slots: dict[int, tuple[float, float, float]] | None = None,
     pending: Collection[tuple[int, tuple[int, ...]]] = (),
+    fly_pending: bool = True,
 ) -> TopologyMsg:
     """The bus record of a Topology (UAV ids, not indices), with the planned slots (ENU m) if any.
 
-    Chains in `pending` (target, UAV ids) go to the message's ``pending``, not its routed ``paths``.
+    Chains in `pending` (target, UAV ids) go to the message's ``pending`` (the agents fly and hold
+    them), not its routed ``paths``; with fly_pending False they are left out, and their UAVs fly to
+    their slots alone (the "roadmap" planner: a slot's hops hold by construction).
     """
     ids = list(topo.uav_ids)
     edges = [[ids[i], ids[j], l] for l, i, j in zip(*np.nonzero(topo.psi), strict=True)]
@@ -67,7 +71,7 @@ def to_message(
         unserved=[int(u) for u in topo.unserved],
         uavs=ids,
         slots={str(u): [float(c) for c in p] for u, p in (slots or {}).items()},
-        pending=[[l, list(u)] for l, u in sorted(waiting)],
+        pending=[[l, list(u)] for l, u in sorted(waiting)] if fly_pending else [],
     )
 
 
@@ -87,12 +91,33 @@ class GroundStation:
         self.idle_t = -np.inf  # last check whether a UAV outside every path could now add flow
         self.limits = scn.to_hop_limits()
         self.deferred: list[str] = []  # reasons met while the planner was warming up: for its first plan
-        self.chains = ChainMode(scn, model) if scn.reconfiguration.planner == "chains" else None
+        kind = scn.reconfiguration.planner
+        self.chains: ChainMode | None = None
+        if kind == "chains":
+            self.chains = ChainMode(scn, model)
+        elif kind == "roadmap":
+            self.chains = RoadmapMode(scn, model)
 
     @property
     def planner_ready(self) -> bool:
         """True once the planner may plan (the "chains" planner after its warm-up; the others at once)."""
         return self.chains is None or self.chains.ready
+
+    @property
+    def _roadmap(self) -> bool:
+        """True with the "roadmap" planner."""
+        return isinstance(self.chains, RoadmapMode)
+
+    @property
+    def warm_first(self) -> bool:
+        """True if a first start should warm the planner up before tick 0.
+
+        The "chains" planner always; the "roadmap" planner when its static losses are cached (a read
+        of seconds), else it warms up beside the ticks under its interim rule.
+        """
+        if isinstance(self.chains, RoadmapMode):
+            return self.chains.cached()
+        return self.chains is not None
 
     def warm_up(self, stop: Callable[[], bool] = lambda: False) -> bool:
         """Warm the planner up (seconds to minutes; `stop` asked between layouts); True when ready."""
@@ -239,10 +264,19 @@ class GroundStation:
         """
         assert self.chains is not None
         self.deferred += [r for r in reasons if r not in self.deferred]
-        if self.msg is None or not live:  # nothing held: the first plan needs the planner
+        if self._roadmap and live and (self.msg is None or "joined" in " ".join(reasons)):
+            assert isinstance(self.chains, RoadmapMode)
+            self.chains.interim(tick, live)  # nothing held, or a new UAV: hold position at a safe height
+            if self.msg is None:
+                reasons = ["interim: hold position", *reasons]
+        elif self.msg is None or not live:  # nothing held: the first plan needs the planner
             return dec
         self.members = set(live)
-        now = ["resumed" if r == "restart" else r for r in reasons if r == "restart" or "lost" in r]
+        now = [
+            "resumed" if r == "restart" else r
+            for r in reasons
+            if r == "restart" or "lost" in r or "interim" in r or ("joined" in r and self._roadmap)
+        ]
         if admitted:
             now.append(self._why(admitted))
         if not now:
@@ -260,7 +294,8 @@ class GroundStation:
         cm = self.chains
         slots = cm.slots() if cm is not None else None
         pending = cm.admission.pending() if cm is not None else ()
-        self.msg = to_message(topo, self.version, tick, "; ".join(reasons), slots, pending)
+        why = "; ".join([*reasons, cm.note] if self._roadmap and cm is not None and cm.note else reasons)
+        self.msg = to_message(topo, self.version, tick, why, slots, pending, fly_pending=not self._roadmap)
         self.members = set(table.uav_ids)
         if "periodic" in reasons or "initial" in reasons:
             self.last_t = tick.t_s
