@@ -34,6 +34,8 @@ _NOTE = re.compile(r"roadmap: relays (\[[^\]]*\]), fewest (\[[^\]]*\])")
 
 def with_roadmap(text: str) -> str:
     """A scenario's TOML text with reconfiguration.planner = "roadmap" (the table added if missing)."""
+    if re.search(r"(?m)^planner\s*=", text):  # only [reconfiguration] has that key
+        return re.sub(r'(?m)^planner\s*=\s*"[a-z]*"', 'planner = "roadmap"', text, count=1)
     if re.search(r"(?m)^\[reconfiguration\]", text):
         return re.sub(
             r"(?m)^\[reconfiguration\]\s*\n", '[reconfiguration]\nplanner = "roadmap"\n', text, count=1
