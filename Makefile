@@ -19,7 +19,7 @@ export UAVRELAY_RUNS ?= $(CURDIR)/runs
 UP_FILE   = $(if $(filter scenarios/paper_scenario1.toml,$(SCENARIO)),docker-compose.yml,build/compose/$(basename $(notdir $(SCENARIO))).yml)
 UP        = $(COMPOSE) -p uavrelay -f $(UP_FILE)
 
-.PHONY: help setup test run view bench bound report lint golden clean wheelhouse image compose up test-compose
+.PHONY: help setup test run view bench bench-corpus bound report lint golden clean wheelhouse image compose up test-compose
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -51,6 +51,11 @@ bench: $(STAMP)  ## run every benchmark, writing docs/results/<name>.json (BENCH
 
 bound: $(STAMP)  ## placement bound of the scenario corpus: docs/results/bound.json and docs/corpus.md
 	$(VENV)/bin/uavrelay bound --corpus --out docs/results/bound.json --markdown docs/corpus.md
+
+bench-corpus: $(STAMP)  ## planner and service over the scenario corpus (the service sweep takes an hour): docs/results/*_corpus.json
+	$(VENV)/bin/uavrelay bound --corpus --out docs/results/bound.json --markdown docs/corpus.md >/dev/null
+	$(VENV)/bin/uavrelay bench planner --corpus --json --out docs/results/planner_corpus.json >/dev/null
+	$(VENV)/bin/uavrelay bench service --corpus --json --runs 5 --first-seed 3 --out docs/results/service_corpus.json >/dev/null
 
 report: $(STAMP)  ## write docs/results.md from docs/results/*.json
 	$(VENV)/bin/uavrelay report --results docs/results --out docs/results.md
