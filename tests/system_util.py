@@ -53,6 +53,19 @@ class Observed:
                 return t, m
 
 
+def wait_for_line(
+    path: Path, text: str, timeout_s: float, proc: subprocess.Popen[bytes] | None = None
+) -> None:
+    """Wait until a process's log file holds text; fail after timeout_s, or at once if proc has ended."""
+    deadline = time.monotonic() + timeout_s
+    while not (path.is_file() and text in path.read_text()):
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"{text!r} not in {path}: the process ended ({proc.returncode})")
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{text!r} not in {path} after {timeout_s} s")
+        time.sleep(0.05)  # polls the file: the log line is the event
+
+
 class SystemRun:
     """Router, world, ground station and agents of a scenario as real processes, plus an observer."""
 

@@ -12,7 +12,7 @@ import time
 from pathlib import Path
 
 import pytest
-from system_util import ROOT
+from system_util import ROOT, wait_for_line
 
 from ground_station.service import GroundStation
 from splat.pathloss import PathLossModel
@@ -127,11 +127,7 @@ def test_sigterm_during_the_first_warm_up_ends_the_ground_station(tmp_path: Path
         start_router(la)
         gs = la.spawn("ground_station", "ground_station", *la.common()).popen
         log = tmp_path / "logs" / "ground_station.log"
-        deadline = time.monotonic() + 120.0
-        while "planner warming up" not in log.read_text():
-            assert gs.poll() is None, log.read_text()
-            assert time.monotonic() < deadline, "no warm-up in the log after 120 s"
-            time.sleep(0.1)
+        wait_for_line(log, "planner warming up", 120.0, gs)
         t_term = time.monotonic()
         os.killpg(gs.pid, signal.SIGTERM)
         try:

@@ -14,7 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
-from system_util import CliRun
+from system_util import CliRun, wait_for_line
 from test_recording import sim_times
 
 from uavrelay.messages import Event, Tick, TopologyMsg
@@ -23,15 +23,6 @@ from uavrelay.tools.launcher import STOP_WAIT_S
 pytestmark = pytest.mark.slow
 START_S = 240.0  # wall seconds the processes may take to start (terrain, the ground station's warm-up)
 EVERY = ("router", "recorder", "world", "ground_station", "uav1", "uav2", "uav3", "uav4")
-
-
-def wait_for_line(path: Path, text: str, timeout_s: float) -> None:
-    """Wait until a log file holds text; fail after timeout_s."""
-    deadline = time.monotonic() + timeout_s
-    while not (path.is_file() and text in path.read_text()):
-        if time.monotonic() > deadline:
-            raise AssertionError(f"{text!r} not in {path} after {timeout_s} s")
-        time.sleep(0.05)
 
 
 @pytest.mark.parametrize(
