@@ -1,6 +1,9 @@
 """Zenoh plumbing shared by every process: transport flags, sessions, the router, typed pub/sub, liveliness.
 
-Every process is a client of one router by default (multicast scouting off). The transport lease
+Every process is a client of one router by default (multicast scouting off). With access control on
+(the default of `uavrelay run` and compose) the router holds a user/password dictionary and the ACL of
+`uavrelay.acl`, and each process logs in with its role's credential file (``--creds``, a JSON
+``{"user": ..., "password": ...}`` made by `uavrelay creds`). The transport lease
 is short (1 s by default) so that a frozen or cut-off process is declared gone within 2 s; a killed
 one is seen at once when its connection closes. Subscriptions decode with the message schema and
 drop, and count, anything malformed: a callback never raises into Zenoh.
@@ -11,9 +14,11 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import socket
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any, TypeVar
 
 import zenoh
@@ -27,12 +32,13 @@ M = TypeVar("M", bound=Message)
 
 @dataclass(frozen=True)
 class BusConfig:
-    """How a process reaches the bus: router endpoint, Zenoh mode, lease (ms), run id."""
+    """How a process reaches the bus: router endpoint, Zenoh mode, lease (ms), run id, credential file."""
 
     endpoint: str = DEFAULT_ENDPOINT
     mode: str = "client"
     lease_ms: int = 1000
     run: str = "default"
+    creds: str | None = None
 
 
 def add_bus_flags(p: argparse.ArgumentParser) -> None:
@@ -45,17 +51,25 @@ def add_bus_flags(p: argparse.ArgumentParser) -> None:
         "--lease-ms", type=int, default=1000, help="transport lease: a silent peer is gone after it"
     )
     p.add_argument("--run", default="default", help="run id (the key-expression namespace)")
+    p.add_argument("--creds", default=None, help="this role's credential file (login.json of uavrelay creds)")
 
 
 def bus_config(args: argparse.Namespace) -> BusConfig:
     """BusConfig from parsed flags."""
-    return BusConfig(endpoint=args.connect, mode=args.zenoh_mode, lease_ms=args.lease_ms, run=args.run)
+    return BusConfig(
+        endpoint=args.connect, mode=args.zenoh_mode, lease_ms=args.lease_ms, run=args.run, creds=args.creds
+    )
 
 
 def _config(
-    mode: str, lease_ms: int, *, listen: list[str] | None = None, connect: list[str] | None = None
+    mode: str,
+    lease_ms: int,
+    *,
+    listen: list[str] | None = None,
+    connect: list[str] | None = None,
+    login: tuple[str, str] | None = None,
 ) -> zenoh.Config:
-    """A Zenoh config: mode, endpoints, lease, no multicast scouting."""
+    """A Zenoh config: mode, endpoints, lease, no multicast scouting, user/password if given."""
     c = zenoh.Config()
     c.insert_json5("mode", json.dumps(mode))
     if listen:
@@ -65,16 +79,78 @@ def _config(
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
     c.insert_json5("transport/link/tx/keep_alive", "4")
+    if login is not None:
+        c.insert_json5("transport/auth/usrpwd/user", json.dumps(login[0]))
+        c.insert_json5("transport/auth/usrpwd/password", json.dumps(login[1]))
     return c
 
 
-def open_router(endpoint: str, lease_ms: int = 1000) -> zenoh.Session:
-    """A Zenoh router listening on endpoint, opened by our own code (no external binary)."""
-    return zenoh.open(_config("router", lease_ms, listen=[endpoint]))
+USERS_FILE = "users.txt"  # the router's user:password dictionary, in its auth folder
+ACL_FILE = "acl.json"  # the router's access_control section, in its auth folder
+
+
+def open_router(endpoint: str, lease_ms: int = 1000, auth: Path | None = None) -> zenoh.Session:
+    """A Zenoh router listening on endpoint, opened by our own code (no external binary).
+
+    With an auth folder (`uavrelay creds`' ``router/``) it admits only the users of its dictionary and
+    enforces its ACL (``transport/auth/usrpwd/dictionary_file``, ``access_control``).
+    """
+    c = _config("router", lease_ms, listen=[endpoint])
+    if auth is not None:
+        try:
+            acl = json.loads((auth / ACL_FILE).read_text())
+            users = auth / USERS_FILE
+            users.read_bytes()
+        except (OSError, ValueError) as exc:
+            raise BusError(f"router auth folder {auth}: {exc}") from None
+        c.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(str(users.resolve())))
+        c.insert_json5("access_control", json.dumps(acl))
+    return zenoh.open(c)
 
 
 class BusError(RuntimeError):
-    """The bus could not be opened: the router is unreachable, or it refused this client."""
+    """The bus could not be opened: the router is unreachable, or it refused this client's credentials."""
+
+
+def read_login(path: str) -> tuple[str, str]:
+    """(user, password) of a credential file; BusError if it cannot be read or is malformed."""
+    try:
+        data = json.loads(Path(path).read_text())
+        user, password = data["user"], data["password"]
+        if not (isinstance(user, str) and isinstance(password, str) and user and password):
+            raise ValueError("user and password must be non-empty strings")
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise BusError(f"credential file {path}: cannot use it ({exc})") from None
+    return user, password
+
+
+def _tcp_answers(endpoint: str) -> bool | None:
+    """Whether something accepts a TCP connection at a tcp/HOST:PORT endpoint (None: not TCP)."""
+    proto, _, addr = endpoint.partition("/")
+    host, _, port = addr.rpartition(":")
+    if proto != "tcp" or not port.isdigit():
+        return None
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=1.0):
+            return True
+    except OSError:
+        return False
+
+
+def _open_error(cfg: BusConfig, user: str | None) -> BusError:
+    """The one error of a client the router did not admit: both causes, the likelier one named."""
+    who = f"user {user!r} ({cfg.creds})" if user else "no credentials (no --creds)"
+    answers = _tcp_answers(cfg.endpoint)
+    likely = {
+        True: "; it accepts TCP connections, so most likely the credentials",
+        False: "; nothing accepts TCP connections there, so most likely unreachable",
+        None: "",
+    }[answers]
+    return BusError(
+        f"cannot open the bus at {cfg.endpoint} with {who}: either the Zenoh router there is unreachable "
+        f"(not started, wrong address or port) or it refused this client's credentials (missing, wrong, "
+        f"or of another run){likely}"
+    )
 
 
 class Bus:
@@ -82,13 +158,11 @@ class Bus:
 
     def __init__(self, cfg: BusConfig) -> None:
         self.cfg = cfg
+        login = read_login(cfg.creds) if cfg.creds else None
         try:
-            self.session = zenoh.open(_config(cfg.mode, cfg.lease_ms, connect=[cfg.endpoint]))
-        except zenoh.ZError as exc:
-            raise BusError(
-                f"cannot open the bus at {cfg.endpoint}: the Zenoh router there is unreachable (not "
-                f"started, wrong address or port) or it refused this client ({str(exc).split(' at ')[0]})"
-            ) from None
+            self.session = zenoh.open(_config(cfg.mode, cfg.lease_ms, connect=[cfg.endpoint], login=login))
+        except zenoh.ZError:
+            raise _open_error(cfg, login[0] if login else None) from None
         self.drops = DropCounter()
         self._keep: list[Any] = []
         self._lock = threading.Lock()

@@ -4,7 +4,9 @@ It shows progress, SIGKILLs the agent of a "lost" event at its time and starts a
 time. Each process logs to ``DIR/logs/<name>.log``; ``DIR/run.json`` holds the run id, the endpoint
 and every process's PID (also its process group) while the run runs. A recorder
 (``uavrelay.tools.recorder``) turns the bus into ``DIR/recording.rrd``; the world waits for it;
-``DIR/figures/`` is drawn at the end.
+``DIR/figures/`` is drawn at the end. Access control is on unless ``--no-acl``: ``uavrelay creds``
+writes every role's credential into ``DIR/creds/`` (0700), the router enforces the run's ACL
+(docs/security.md), each process logs in as its role, and ``DIR/creds/`` is deleted at the end.
 
 Only the world's end ends a run. An agent that dies (any signal, any time, before or after tick 0) is
 a lost UAV: the launcher says so, tells the world (a ``uav_exited`` event, repeated until the world
@@ -23,6 +25,7 @@ import json
 import math
 import os
 import queue
+import shutil
 import signal
 import socket
 import subprocess
@@ -37,6 +40,7 @@ from uavrelay import keys
 from uavrelay.bus import Bus, BusConfig
 from uavrelay.messages import Event, Tick
 from uavrelay.scenario import Scenario, load_scenario
+from uavrelay.tools.creds import login_file, login_flags, make_creds, router_flags
 from uavrelay.tools.figures import make_figures
 from uavrelay.tools.stopping import SignalStop, Stopped, how
 
@@ -78,12 +82,18 @@ class Launch:
     duration: float
     procs: dict[str, Proc] = field(default_factory=dict)
     guard: SignalStop = field(default_factory=SignalStop)
+    creds: Path | None = None  # the run's credentials (uavrelay creds); None: access control off
+
+    def bus_config(self, role: str = "launcher") -> BusConfig:
+        """The BusConfig of a client of this run with a role's identity."""
+        return BusConfig(endpoint=self.endpoint, run=self.run_id, creds=login_file(self.creds, role))
 
     def spawn(self, name: str, module: str, *extra: str) -> Proc:
         """Start `python -m module` in its own process group, logging to DIR/logs/<name>.log."""
         logs = self.out / "logs"
         logs.mkdir(parents=True, exist_ok=True)
-        cmd = [sys.executable, "-m", module, "--connect", self.endpoint, "--run", self.run_id, *extra]
+        cmd = [sys.executable, "-m", module, "--connect", self.endpoint, "--run", self.run_id]
+        cmd += [*login_flags(self.creds, name), *extra]
         with self.guard.held(), (logs / f"{name}.log").open("ab") as fh:  # no stop between start and note
             popen = subprocess.Popen(
                 cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
@@ -98,6 +108,7 @@ class Launch:
             "run": self.run_id,
             "endpoint": self.endpoint,
             "launcher": os.getpid(),
+            "creds": None if self.creds is None else str(self.creds),
             "pids": {n: p.popen.pid for n, p in self.procs.items()},
         }
         tmp = self.out / f".{RUN_FILE}.tmp"
@@ -132,8 +143,9 @@ def start_router(launch: Launch) -> None:
     logs = launch.out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     with launch.guard.held(), (logs / "router.log").open("ab") as err:
+        cmd = [sys.executable, "-m", "uavrelay.tools.router", "--listen", launch.endpoint]
         p = subprocess.Popen(
-            [sys.executable, "-m", "uavrelay.tools.router", "--listen", launch.endpoint],
+            [*cmd, *router_flags(launch.creds)],
             stdout=subprocess.PIPE,
             stderr=err,
             stdin=subprocess.DEVNULL,
@@ -254,8 +266,10 @@ def run(
     duration: float | None,
     quiet: bool = False,
     recording: bool = True,
+    acl: bool = True,
 ) -> int:
-    """Run a scenario as local processes (with the recorder unless recording=False); the exit status."""
+    """Run a scenario as local processes (with the recorder unless recording=False, access control
+    unless acl=False); the exit status."""
     scn = load_scenario(scenario)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = out or Path("runs") / f"{scn.name}-{stamp}"
@@ -271,13 +285,14 @@ def run(
         speed if speed is not None else scn.clock.speed,
         duration or scn.duration_s,
     )
+    launch.creds = make_creds(out / "creds", run_id, [u.id for u in scn.uavs]) if acl else None
     guard = launch.guard
     guard.install()
     status = 1
     bus: Bus | None = None
     try:
         start_router(launch)
-        bus = Bus(BusConfig(endpoint=launch.endpoint, run=run_id))
+        bus = Bus(launch.bus_config())
         status = _run(launch, bus, quiet, recording)
     except Stopped:
         pass
@@ -289,6 +304,8 @@ def run(
             bus.close()
         stop_all(launch, urgent=guard.urgent)
         (out / RUN_FILE).unlink(missing_ok=True)
+        if launch.creds is not None:
+            shutil.rmtree(launch.creds, ignore_errors=True)
         guard.restore()
     if guard.signum is not None:
         return 128 + guard.signum
@@ -377,14 +394,16 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=None, help="simulated seconds")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--no-recording", action="store_true", help="no Rerun recording (and no figures from it)")
+    p.add_argument("--no-acl", action="store_true", help="access control off: the router admits anyone")
 
 
 def main(args: argparse.Namespace) -> int:
     """Entry of `uavrelay run`."""
     try:
         return run(
-            args.scenario, args.out, args.mode, args.speed, args.duration, args.quiet, not args.no_recording
-        )
+            args.scenario, args.out, args.mode, args.speed, args.duration, args.quiet,
+            not args.no_recording, not args.no_acl,
+        )  # fmt: skip
     except ValueError as exc:
         print(f"uavrelay run: error: {exc}", file=sys.stderr)
         return 2

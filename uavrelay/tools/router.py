@@ -3,19 +3,23 @@
 With ``--run RUN`` it also ends by itself once that run is over: after the world's final tick, as soon
 as every liveliness token of the run (agents, ground station, recorder, world) is gone, or at the
 latest ``--linger-s`` after the final tick. That is how a compose deployment ends when the run does.
+With ``--auth DIR`` (``uavrelay creds``' ``router/`` folder) it admits only the users of DIR/users.txt
+and enforces DIR/acl.json (docs/security.md).
 """
 
 from __future__ import annotations
 
 import argparse
 import signal
+import sys
 import threading
 import time
+from pathlib import Path
 
 import zenoh
 
 from uavrelay import keys
-from uavrelay.bus import DEFAULT_ENDPOINT, open_router
+from uavrelay.bus import DEFAULT_ENDPOINT, BusError, open_router
 from uavrelay.messages import MessageError, Tick, decode
 from uavrelay.runtime import setup_logging
 
@@ -66,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help="endpoint to listen on")
     p.add_argument("--lease-ms", type=int, default=1000)
     p.add_argument("--run", default=None, help="end when this run is over (compose)")
+    p.add_argument("--auth", type=Path, default=None, help="users.txt + acl.json folder: access control on")
     p.add_argument(
         "--linger-s", type=float, default=30.0, help="with --run: wall seconds after the final tick"
     )
@@ -74,9 +79,13 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    session = open_router(args.listen, args.lease_ms)
+    try:
+        session = open_router(args.listen, args.lease_ms, args.auth)
+    except (BusError, zenoh.ZError) as exc:
+        print(f"router: error: {str(exc).split(' at /')[0]}", file=sys.stderr)
+        return 2
     watch = RunWatch(session, args.run, stop) if args.run else None
-    log.info("listening on %s", args.listen)
+    log.info("listening on %s, access control %s", args.listen, "on" if args.auth else "off")
     print("ready", flush=True)
     while not stop.wait(0.5):
         if watch is not None and watch.overdue(args.linger_s):

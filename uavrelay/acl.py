@@ -1,0 +1,150 @@
+"""Who may do what on the bus: every key of a run, its writers and readers, and the router's Zenoh ACL.
+
+`grants` is the table (docs/security.md lists it); `acl_config` turns it into Zenoh's own
+``access_control`` section (``default_permission: deny``, one subject per username, one policy per
+role). Both are pure functions of the run id and the UAV ids, built from `uavrelay.keys`, so the
+rules cannot drift from the keys the processes use. Roles are the Zenoh usernames: ``world``,
+``ground_station``, ``recorder``, ``launcher`` (the operator: it reports dead agents and observes) and
+``uav<i>``.
+
+Zenoh's ACL matches a message when a rule's key expression *includes* the message's key expression.
+So a reader of ``uav/*/state`` needs the rule ``uav/*/state``, and a UAV's store must accept the
+ground station's query ``uav/*/topology`` (it still may reply only under its own key).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+from typing import Any
+
+from uavrelay import keys
+
+WORLD, GS, RECORDER, LAUNCHER = "world", "ground_station", "recorder", "launcher"
+
+
+def uav_role(uav: int) -> str:
+    """The role (Zenoh username) of UAV i's agent."""
+    return f"uav{int(uav)}"
+
+
+def roles(uav_ids: Iterable[int]) -> list[str]:
+    """Every role of a run: the fixed ones, then one per UAV."""
+    return [WORLD, GS, RECORDER, LAUNCHER, *(uav_role(u) for u in sorted(set(uav_ids)))]
+
+
+@dataclass(frozen=True)
+class Grant:
+    """One key: its kind, who may write it and who may read it.
+
+    kind ``data``: writers put, readers subscribe. ``token``: writers hold a liveliness token there,
+    readers watch it. ``store``: writers declare a queryable and reply there, readers query it (through
+    `query_key`, the wildcard they ask).
+    """
+
+    key: str
+    kind: str
+    writers: tuple[str, ...]
+    readers: tuple[str, ...]
+    query_key: str = ""
+
+
+def grants(run: str, uav_ids: Iterable[int]) -> list[Grant]:
+    """The access table of a run: every key the processes use, its writers and its readers."""
+    uavs = sorted(set(uav_ids))
+    agents = tuple(uav_role(u) for u in uavs)
+    table = [
+        Grant(keys.tick(run), "data", (WORLD,), (GS, RECORDER, LAUNCHER, *agents)),
+        Grant(keys.event(run), "data", (WORLD, GS, LAUNCHER), (WORLD, RECORDER, LAUNCHER)),
+        Grant(keys.truth(run), "data", (WORLD,), (RECORDER, LAUNCHER)),
+        Grant(keys.topology(run), "data", (GS,), (WORLD, RECORDER, LAUNCHER, *agents)),
+        Grant(keys.gs_ack(run), "data", (GS,), (WORLD,)),
+        Grant(keys.states(run), "data", (), (WORLD, RECORDER, LAUNCHER)),
+    ]
+    table += [Grant(keys.state(run, u), "data", (uav_role(u),), ()) for u in uavs]
+    table += [
+        Grant(keys.world_alive(run), "token", (WORLD,), ()),
+        Grant(keys.gs_alive(run), "token", (GS,), (WORLD,)),
+        Grant(keys.recorder_alive(run), "token", (RECORDER,), (WORLD,)),
+        Grant(keys.alive_all(run), "token", (), (WORLD, GS)),
+    ]
+    table += [Grant(keys.alive(run, u), "token", (uav_role(u),), ()) for u in uavs]
+    every_store = keys.topology_store(run, "*")
+    table += [Grant(keys.topology_store(run, u), "store", (uav_role(u),), (GS,), every_store) for u in uavs]
+    return table
+
+
+# (kind, side) → the Zenoh messages and flow of that permission, seen from the router
+_MESSAGES: dict[tuple[str, str], list[tuple[str, str]]] = {
+    ("data", "write"): [("put", "ingress")],
+    ("data", "read"): [("declare_subscriber", "ingress"), ("put", "egress")],
+    ("token", "write"): [("liveliness_token", "ingress")],
+    ("token", "read"): [("declare_liveliness_subscriber", "ingress"), ("liveliness_token", "egress")],
+    ("store", "write"): [("declare_queryable", "ingress"), ("reply", "ingress")],
+    ("store", "read"): [("query", "ingress"), ("reply", "egress")],
+}
+
+
+def _permissions(table: list[Grant]) -> dict[str, dict[tuple[str, str], list[str]]]:
+    """role → (message, flow) → the key expressions it is allowed on."""
+    out: dict[str, dict[tuple[str, str], list[str]]] = {}
+
+    def allow(role: str, message: str, flow: str, key: str) -> None:
+        ks = out.setdefault(role, {}).setdefault((message, flow), [])
+        if key not in ks:
+            ks.append(key)
+
+    for g in table:
+        for role in g.writers:
+            for message, flow in _MESSAGES[(g.kind, "write")]:
+                allow(role, message, flow, g.key)
+            if g.kind == "store":  # the readers' wildcard query reaches the store
+                allow(role, "query", "egress", g.query_key)
+        for role in g.readers:
+            for message, flow in _MESSAGES[(g.kind, "read")]:
+                allow(role, message, flow, g.query_key or g.key)
+    return out
+
+
+def acl_config(run: str, uav_ids: Iterable[int]) -> dict[str, Any]:
+    """The router's Zenoh ``access_control`` section for a run: deny unless a role's rule allows."""
+    uav_list = sorted(set(uav_ids))
+    perms = _permissions(grants(run, uav_list))
+    rules: list[dict[str, Any]] = []
+    policies: list[dict[str, Any]] = []
+    for role in roles(uav_list):
+        ids = []
+        for (message, flow), key_exprs in perms.get(role, {}).items():
+            rid = f"{role}-{flow}-{message}"
+            rules.append(
+                {
+                    "id": rid,
+                    "messages": [message],
+                    "flows": [flow],
+                    "permission": "allow",
+                    "key_exprs": key_exprs,
+                }
+            )
+            ids.append(rid)
+        if ids:
+            policies.append({"id": f"{role}-policy", "rules": ids, "subjects": [role]})
+    return {
+        "enabled": True,
+        "default_permission": "deny",
+        "rules": rules,
+        "subjects": [{"id": role, "usernames": [role]} for role in roles(uav_list)],
+        "policies": policies,
+    }
+
+
+def markdown_table(run: str, uav_ids: Iterable[int]) -> str:
+    """The access table as Markdown: key, kind, who may publish or declare, who may subscribe or query."""
+    lines = [
+        "| key | kind | publish / declare | subscribe / query |",
+        "|---|---|---|---|",
+    ]
+    for g in grants(run, uav_ids):
+        w = ", ".join(g.writers) or "nobody"
+        r = ", ".join(g.readers) or "(through the wildcard row)"
+        lines.append(f"| `{g.key}` | {g.kind} | {w} | {r} |")
+    return "\n".join(lines) + "\n"
