@@ -19,6 +19,7 @@ from uavrelay import keys
 from uavrelay.bus import Bus, BusConfig
 from uavrelay.messages import Event, Message, Tick, TopologyMsg
 from uavrelay.scenario import load_scenario
+from uavrelay.tools.creds import login_file
 from uavrelay.tools.launcher import Launch, free_port, start_router, stop_all
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -165,9 +166,11 @@ class CliRun:
             time.sleep(0.05)
 
     def observe(self, timeout_s: float = 60.0) -> None:
-        """Join the run's bus (endpoint and run id from run.json) and record ticks, events, topologies."""
+        """Join the run's bus (endpoint, run id, credentials from run.json) as the launcher's identity
+        and record ticks, events, topologies."""
         data = self.run_file(timeout_s, lambda d: "router" in d["pids"])
-        self.bus = Bus(BusConfig(endpoint=data["endpoint"], run=data["run"]))
+        creds = login_file(Path(data["creds"]), "launcher") if data.get("creds") else None
+        self.bus = Bus(BusConfig(endpoint=data["endpoint"], run=data["run"], creds=creds))
         put, run = self.obs.items.put, data["run"]
         self.bus.subscribe(keys.tick(run), Tick, lambda m, _k: put((time.monotonic(), m)))
         self.bus.subscribe(keys.event(run), Event, lambda m, _k: put((time.monotonic(), m)))

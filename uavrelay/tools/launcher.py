@@ -4,9 +4,8 @@ It shows progress, SIGKILLs the agent of a "lost" event at its time and starts a
 time. Each process logs to ``DIR/logs/<name>.log``; ``DIR/run.json`` holds the run id, the endpoint
 and every process's PID (also its process group) while the run runs. A recorder
 (``uavrelay.tools.recorder``) turns the bus into ``DIR/recording.rrd``; the world waits for it;
-``DIR/figures/`` is drawn at the end. Access control is on unless ``--no-acl``: ``uavrelay creds``
-writes every role's credential into ``DIR/creds/`` (0700), the router enforces the run's ACL
-(docs/security.md), each process logs in as its role, and ``DIR/creds/`` is deleted at the end.
+``DIR/figures/`` is drawn at the end. Unless ``--no-acl``, each process logs in as its role with a
+credential in ``DIR/creds/`` (deleted at the end) and the router enforces the ACL (docs/security.md).
 
 Only the world's end ends a run. An agent that dies (any signal, any time, before or after tick 0) is
 a lost UAV: the launcher says so, tells the world (a ``uav_exited`` event, repeated until the world
@@ -108,7 +107,7 @@ class Launch:
             "run": self.run_id,
             "endpoint": self.endpoint,
             "launcher": os.getpid(),
-            "creds": None if self.creds is None else str(self.creds),
+            "creds": self.creds and str(self.creds),
             "pids": {n: p.popen.pid for n, p in self.procs.items()},
         }
         tmp = self.out / f".{RUN_FILE}.tmp"
@@ -268,23 +267,16 @@ def run(
     recording: bool = True,
     acl: bool = True,
 ) -> int:
-    """Run a scenario as local processes (with the recorder unless recording=False, access control
-    unless acl=False); the exit status."""
+    """Run a scenario as processes (recorder unless not recording, ACL unless not acl); the exit status."""
     scn = load_scenario(scenario)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = out or Path("runs") / f"{scn.name}-{stamp}"
     out.mkdir(parents=True, exist_ok=True)
     run_id = "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in out.name)[:64] or "run"
     launch = Launch(
-        scn,
-        scenario,
-        out,
-        f"tcp/127.0.0.1:{free_port()}",
-        run_id,
-        mode or scn.clock.mode,
-        speed if speed is not None else scn.clock.speed,
-        duration or scn.duration_s,
-    )
+        scn, scenario, out, f"tcp/127.0.0.1:{free_port()}", run_id, mode or scn.clock.mode,
+        speed if speed is not None else scn.clock.speed, duration or scn.duration_s,
+    )  # fmt: skip
     launch.creds = make_creds(out / "creds", run_id, [u.id for u in scn.uavs]) if acl else None
     guard = launch.guard
     guard.install()
@@ -304,7 +296,7 @@ def run(
             bus.close()
         stop_all(launch, urgent=guard.urgent)
         (out / RUN_FILE).unlink(missing_ok=True)
-        if launch.creds is not None:
+        if launch.creds is not None:  # the credentials are of this run only
             shutil.rmtree(launch.creds, ignore_errors=True)
         guard.restore()
     if guard.signum is not None:
@@ -400,10 +392,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Entry of `uavrelay run`."""
     try:
-        return run(
-            args.scenario, args.out, args.mode, args.speed, args.duration, args.quiet,
-            not args.no_recording, not args.no_acl,
-        )  # fmt: skip
+        flags = (args.quiet, not args.no_recording, not args.no_acl)
+        return run(args.scenario, args.out, args.mode, args.speed, args.duration, *flags)
     except ValueError as exc:
         print(f"uavrelay run: error: {exc}", file=sys.stderr)
         return 2
