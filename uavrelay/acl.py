@@ -14,9 +14,11 @@ ground station's query ``uav/*/topology`` (it still may reply only under its own
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
+
+import zenoh
 
 from uavrelay import keys
 
@@ -137,14 +139,39 @@ def acl_config(run: str, uav_ids: Iterable[int]) -> dict[str, Any]:
     }
 
 
+def _via(g: Grant, table: list[Grant], short: Callable[[str], str]) -> str:
+    """Who reads a key with no readers of its own: those of a wildcard row including it, or nobody."""
+    for w in table:
+        if w is not g and w.readers and w.kind == g.kind and zenoh.KeyExpr(w.key).includes(g.key):
+            return f"through `{short(w.key)}`"
+    return "nobody (the router's own watch is local, not under the ACL)"
+
+
 def markdown_table(run: str, uav_ids: Iterable[int]) -> str:
     """The access table as Markdown: key, kind, who may publish or declare, who may subscribe or query."""
+    table = grants(run, uav_ids)
+    prefix = keys.everything(run).removesuffix("**")
+
+    def short(key: str) -> str:
+        return key.removeprefix(prefix)
+
     lines = [
-        "| key | kind | publish / declare | subscribe / query |",
+        f"| key (under `{prefix}`) | kind | publish / declare | subscribe / query |",
         "|---|---|---|---|",
     ]
-    for g in grants(run, uav_ids):
+    for g in table:
         w = ", ".join(g.writers) or "nobody"
-        r = ", ".join(g.readers) or "(through the wildcard row)"
-        lines.append(f"| `{g.key}` | {g.kind} | {w} | {r} |")
+        r = ", ".join(g.readers) if g.readers else _via(g, table, short)
+        if g.query_key and g.readers:
+            r += f" (querying `{short(g.query_key)}`)"
+        lines.append(f"| `{short(g.key)}` | {g.kind} | {w} | {r} |")
+    return "\n".join(lines) + "\n"
+
+
+def markdown_messages() -> str:
+    """Which Zenoh ACL messages and flows each permission of the table allows, as Markdown."""
+    lines = ["| kind | side | Zenoh messages (flow, seen from the router) |", "|---|---|---|"]
+    for (kind, side), msgs in _MESSAGES.items():
+        extra = ", query (egress) on the readers' wildcard" if (kind, side) == ("store", "write") else ""
+        lines.append(f"| {kind} | {side} | " + ", ".join(f"{m} ({f})" for m, f in msgs) + extra + " |")
     return "\n".join(lines) + "\n"
