@@ -10,20 +10,42 @@ x-uavrelay: &uavrelay
   image: ${UAVRELAY_IMAGE:-uavrelay:latest}
   pull_policy: never
   init: true
-  volumes:
-    - "${UAVRELAY_RUNS:-./runs}:/runs"
-    - "./scenarios:/scenarios:ro"
   depends_on:
+    creds:
+      condition: service_completed_successfully
     router:
       condition: service_healthy
 
 services:
+  # makes every role's credential at each `up` into that role's own volume, then exits
+  creds:
+    image: ${UAVRELAY_IMAGE:-uavrelay:latest}
+    pull_policy: never
+    init: true
+    command: ["python", "-m", "uavrelay.tools.creds", "/scenarios/paper_scenario1.toml", "--run",
+              "${UAVRELAY_RUN:-paper_scenario1}", "--out", "/creds"]
+    volumes:
+      - "./scenarios:/scenarios:ro"
+      - "creds-router:/creds/router"
+      - "creds-world:/creds/world"
+      - "creds-ground-station:/creds/ground_station"
+      - "creds-recorder:/creds/recorder"
+      - "creds-uav1:/creds/uav1"
+      - "creds-uav2:/creds/uav2"
+      - "creds-uav3:/creds/uav3"
+      - "creds-uav4:/creds/uav4"
+
   router:
     image: ${UAVRELAY_IMAGE:-uavrelay:latest}
     pull_policy: never
     init: true
     command: ["python", "-m", "uavrelay.tools.router", "--listen", "tcp/0.0.0.0:7447", "--run",
-              "${UAVRELAY_RUN:-paper_scenario1}"]
+              "${UAVRELAY_RUN:-paper_scenario1}", "--auth", "/creds/router"]
+    volumes:
+      - "creds-router:/creds/router:ro"
+    depends_on:
+      creds:
+        condition: service_completed_successfully
     healthcheck:
       test: ["CMD", "python", "-c", "import socket; socket.create_connection(('127.0.0.1', 7447), 1)"]
       interval: 1s
@@ -35,36 +57,79 @@ services:
     command: ["python", "-m", "world", "--scenario", "/scenarios/paper_scenario1.toml", "--connect",
               "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--out",
               "/runs/${UAVRELAY_RUN:-paper_scenario1}", "--mode", "realtime", "--speed",
-              "${UAVRELAY_SPEED:-1}", "--wait-recorder"]
+              "${UAVRELAY_SPEED:-1}", "--wait-recorder", "--creds", "/creds/world/login.json"]
+    volumes:
+      - "${UAVRELAY_RUNS:-./runs}:/runs"
+      - "./scenarios:/scenarios:ro"
+      - "creds-world:/creds/world:ro"
 
   ground-station:
     <<: *uavrelay
     command: ["python", "-m", "ground_station", "--scenario", "/scenarios/paper_scenario1.toml",
-              "--connect", "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}"]
+              "--connect", "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--creds",
+              "/creds/ground_station/login.json"]
+    volumes:
+      - "${UAVRELAY_RUNS:-./runs}:/runs"
+      - "./scenarios:/scenarios:ro"
+      - "creds-ground-station:/creds/ground_station:ro"
 
   recorder:
     <<: *uavrelay
     command: ["python", "-m", "uavrelay.tools.recorder", "--scenario", "/scenarios/paper_scenario1.toml",
               "--connect", "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--out",
-              "/runs/${UAVRELAY_RUN:-paper_scenario1}"]
+              "/runs/${UAVRELAY_RUN:-paper_scenario1}", "--creds", "/creds/recorder/login.json"]
+    volumes:
+      - "${UAVRELAY_RUNS:-./runs}:/runs"
+      - "./scenarios:/scenarios:ro"
+      - "creds-recorder:/creds/recorder:ro"
 
   uav-1:
     <<: *uavrelay
     command: ["python", "-m", "agents", "--scenario", "/scenarios/paper_scenario1.toml", "--connect",
-              "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--uav", "1"]
+              "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--uav", "1", "--creds",
+              "/creds/uav1/login.json"]
+    volumes:
+      - "${UAVRELAY_RUNS:-./runs}:/runs"
+      - "./scenarios:/scenarios:ro"
+      - "creds-uav1:/creds/uav1:ro"
 
   uav-2:
     <<: *uavrelay
     command: ["python", "-m", "agents", "--scenario", "/scenarios/paper_scenario1.toml", "--connect",
-              "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--uav", "2"]
+              "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--uav", "2", "--creds",
+              "/creds/uav2/login.json"]
+    volumes:
+      - "${UAVRELAY_RUNS:-./runs}:/runs"
+      - "./scenarios:/scenarios:ro"
+      - "creds-uav2:/creds/uav2:ro"
 
   uav-3:
     <<: *uavrelay
     command: ["python", "-m", "agents", "--scenario", "/scenarios/paper_scenario1.toml", "--connect",
-              "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--uav", "3"]
+              "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--uav", "3", "--creds",
+              "/creds/uav3/login.json"]
+    volumes:
+      - "${UAVRELAY_RUNS:-./runs}:/runs"
+      - "./scenarios:/scenarios:ro"
+      - "creds-uav3:/creds/uav3:ro"
 
   # UAV 4 is lost at t = 120 s: the world cuts it off, the agent idles
   uav-4:
     <<: *uavrelay
     command: ["python", "-m", "agents", "--scenario", "/scenarios/paper_scenario1.toml", "--connect",
-              "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--uav", "4"]
+              "tcp/router:7447", "--run", "${UAVRELAY_RUN:-paper_scenario1}", "--uav", "4", "--creds",
+              "/creds/uav4/login.json"]
+    volumes:
+      - "${UAVRELAY_RUNS:-./runs}:/runs"
+      - "./scenarios:/scenarios:ro"
+      - "creds-uav4:/creds/uav4:ro"
+
+volumes:
+  creds-router: {}
+  creds-world: {}
+  creds-ground-station: {}
+  creds-recorder: {}
+  creds-uav1: {}
+  creds-uav2: {}
+  creds-uav3: {}
+  creds-uav4: {}

@@ -45,20 +45,21 @@ def test_compose_of_scenario_1_has_every_process_as_a_client_of_the_router() -> 
     text = (ROOT / "docker-compose.yml").read_text()
     svc = services(text)
     assert sorted(svc) == sorted(
-        ["router", "world", "ground-station", "recorder", "uav-1", "uav-2", "uav-3", "uav-4"]
+        ["creds", "router", "world", "ground-station", "recorder", "uav-1", "uav-2", "uav-3", "uav-4"]
     )
     anchor = text.split("\nservices:\n", 1)[0]
     for line in (
         "pull_policy: never",
         "init: true",
         "condition: service_healthy",
-        "./scenarios:/scenarios:ro",
+        "condition: service_completed_successfully",
     ):
         assert line in anchor, line
     assert "pull_policy: never" in svc["router"] and "init: true" in svc["router"]
     assert '"--listen", "tcp/0.0.0.0:7447"' in svc["router"]
     for name, block in svc.items():
-        if name != "router":
+        if name not in ("router", "creds"):
+            assert '"./scenarios:/scenarios:ro"' in block, name
             assert "<<: *uavrelay" in block, name
             cmd = command(block)
             assert cmd[cmd.index("--connect") + 1] == "tcp/router:7447", name
@@ -68,6 +69,34 @@ def test_compose_of_scenario_1_has_every_process_as_a_client_of_the_router() -> 
     assert world[world.index("--speed") + 1] == "${UAVRELAY_SPEED:-1}"
     assert world[world.index("--out") + 1] == "/runs/${UAVRELAY_RUN:-paper_scenario1}"
     assert "UAV 4 is lost at t = 120 s" in text
+
+
+def creds_mounts(block: str) -> list[str]:
+    """The credential volumes a service block mounts."""
+    return re.findall(r'^      - "(creds-[a-z0-9-]+:/creds/[a-z0-9_]+(?::ro)?)"$', block, flags=re.M)
+
+
+def test_each_container_mounts_only_its_own_credential_after_the_creds_service() -> None:
+    text = (ROOT / "docker-compose.yml").read_text()
+    svc = services(text)
+    roles = {"router": "router", "world": "world", "ground-station": "ground_station"}
+    roles |= {"recorder": "recorder"} | {f"uav-{i}": f"uav{i}" for i in range(1, 5)}
+    for name, role in roles.items():
+        own = f"creds-{role.replace('_', '-')}:/creds/{role}:ro"
+        assert creds_mounts(svc[name]) == [own], (name, creds_mounts(svc[name]))
+        cmd = command(svc[name])
+        flag = ["--auth", "/creds/router"] if role == "router" else ["--creds", f"/creds/{role}/login.json"]
+        assert cmd[cmd.index(flag[0]) : cmd.index(flag[0]) + 2] == flag, name
+    assert "condition: service_completed_successfully" in svc["router"]  # the router waits for it too
+    made = command(svc["creds"])
+    assert made[:3] == ["python", "-m", "uavrelay.tools.creds"]
+    assert made[made.index("--run") + 1] == "${UAVRELAY_RUN:-paper_scenario1}"
+    every = sorted(m for m in creds_mounts(svc["creds"]))
+    assert every == sorted(m.removesuffix(":ro") for n in roles for m in creds_mounts(svc[n]))
+    top = text.split("\nvolumes:\n", 1)[1]
+    assert sorted(re.findall(r"^  (creds-[a-z0-9-]+): \{\}$", top, flags=re.M)) == sorted(
+        m.split(":")[0] for m in every
+    )
 
 
 def test_eight_uavs_need_no_hand_editing(tmp_path: Path) -> None:

@@ -83,16 +83,36 @@ def volume(role: str) -> str:
     return f"creds-{role.replace('_', '-')}"
 
 
-def compose_volumes(role: str) -> list[str]:
-    """The compose volume entry of a role's container: its own credential volume, read-only."""
-    return [f"{volume(role)}:{IN_CREDS}/{role}:ro"]
-
-
 def compose_flags(role: str) -> list[str]:
-    """The command-line flags of a role's container that point it at its credential."""
+    """The command-line flags of a role's container that point it at its own credential."""
     if role == ROUTER:
         return ["--auth", f"{IN_CREDS}/{ROUTER}"]
     return ["--creds", f"{IN_CREDS}/{role}/{LOGIN_FILE}"]
+
+
+def compose_volumes(role: str, base: list[str]) -> list[str]:
+    """The ``volumes:`` lines of a role's service: base (quoted entries), then its own volume, read-only."""
+    own = f"{volume(role)}:{IN_CREDS}/{role}:ro"
+    return ["    volumes:", *(f"      - {v}" for v in base), f'      - "{own}"']
+
+
+def compose_creds_service(head: list[str], command: str, base: list[str], roles: list[str]) -> list[str]:
+    """The one-shot ``creds`` service: head (image lines), its command (YAML), the base volumes (quoted)
+    and every role's volume, read-write."""
+    mounts = [f'"{volume(r)}:{IN_CREDS}/{r}"' for r in [ROUTER, *roles]]
+    return [
+        "  # makes every role's credential at each `up` into that role's own volume, then exits",
+        "  creds:",
+        *head,
+        "    command: " + command,
+        "    volumes:",
+        *(f"      - {v}" for v in [*base, *mounts]),
+    ]
+
+
+def compose_volume_section(roles: list[str]) -> list[str]:
+    """The top-level ``volumes:`` of the compose file: one named volume per role and the router's."""
+    return ["", "volumes:", *(f"  {volume(r)}: {{}}" for r in [ROUTER, *roles])]
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
