@@ -19,7 +19,7 @@ export UAVRELAY_RUNS ?= $(CURDIR)/runs
 UP_FILE   = $(if $(filter scenarios/paper_scenario1.toml,$(SCENARIO)),docker-compose.yml,build/compose/$(basename $(notdir $(SCENARIO))).yml)
 UP        = $(COMPOSE) -p uavrelay -f $(UP_FILE)
 
-.PHONY: help setup test run view bench bench-corpus bound report lint golden clean wheelhouse image compose up test-compose
+.PHONY: help setup test run creds view bench bench-corpus bound report lint golden clean wheelhouse image compose up test-compose
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -37,6 +37,9 @@ test: $(STAMP)  ## run the test suite
 
 run: $(STAMP)  ## run paper scenario 1 as local processes (runs/<name>-<time>/)
 	$(VENV)/bin/uavrelay run $(SCENARIO)
+
+creds: $(STAMP)  ## make SCENARIO's credentials and router ACL in creds/ (never committed; docs/security.md)
+	$(VENV)/bin/uavrelay creds $(SCENARIO) --out creds
 
 view: $(STAMP)  ## open the newest run's recording (runs/*/recording.rrd) in the Rerun viewer
 	@last=$$(ls -td runs/*/ 2>/dev/null | head -n 1); \

@@ -46,6 +46,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=None, help="also write the JSON report to this file (whole)")
     p.add_argument("--corpus", action="store_true", help="planner, service: over scenarios/corpus (roadmap)")
     p.add_argument("--scenario", action="append", default=None, help="with --corpus: only this one (repeat)")
+    p.add_argument("--no-acl", action="store_true", help="run: the processes without access control")
     p.add_argument(
         "--first-seed", type=int, default=1, help="service: the first of the --runs seeds (held-out seeds)"
     )
@@ -54,6 +55,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run the benchmark; JSON on stdout with --json, else a table."""
     extra: dict[str, Any] = {"first_seed": args.first_seed} if args.name == "service" else {}
+    if args.name == "run":
+        extra["acl"] = not args.no_acl
     fn = BENCHES[args.name]
     if args.corpus:
         if args.name not in CORPUS_BENCHES:
