@@ -46,6 +46,8 @@ def run(out: Path, *flags: str, rogue: bool) -> dict[str, Any]:
         out, "--mode", "lockstep", "--duration", DURATION_S, "--no-recording", "--quiet", *flags
     ) as cr:
         data = cr.run_file(60.0, lambda d: "router" in d["pids"])
+        if data["creds"] is not None:  # the run's own credentials, private to the user
+            assert Path(data["creds"]).stat().st_mode & 0o777 == 0o700
         sessions: list[zenoh.Session] = []
         keep: list[Any] = []
         try:
@@ -74,6 +76,7 @@ def run(out: Path, *flags: str, rogue: bool) -> dict[str, Any]:
             keep.clear()
             for s in sessions:
                 s.close()
+    assert not (out / "creds").exists()  # deleted at the end of the run
     seen["trajectories"] = (out / "trajectories.csv").read_bytes()
     return seen
 
