@@ -176,6 +176,13 @@ def test_liveliness_tokens_are_under_the_acl(router: Router) -> None:
     assert seen.get(timeout=WAIT_S) == (keys.alive(RUN, 3), b"")
     router.keep.append(router.session("uav2").liveliness().declare_token(keys.alive(RUN, 2)))  # control
     assert seen.get(timeout=WAIT_S) == (keys.alive(RUN, 2), b"")
+    # a watcher that comes later gets the tokens already held (history) without liveliness_query
+    late: queue.Queue[str] = queue.Queue()
+    gs = router.session("ground_station").liveliness()
+    router.keep.append(
+        gs.declare_subscriber(keys.alive_all(RUN), lambda s: late.put(str(s.key_expr)), history=True)
+    )
+    assert {late.get(timeout=WAIT_S), late.get(timeout=WAIT_S)} == {keys.alive(RUN, 2), keys.alive(RUN, 3)}
 
 
 def test_a_topology_store_answers_only_under_its_own_key(router: Router) -> None:

@@ -36,7 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from uavrelay import keys
-from uavrelay.bus import Bus, BusConfig
+from uavrelay.bus import Bus, BusConfig, BusError
 from uavrelay.messages import Event, Tick
 from uavrelay.scenario import Scenario, load_scenario
 from uavrelay.tools.creds import login_file, login_flags, make_creds, router_flags
@@ -394,6 +394,6 @@ def main(args: argparse.Namespace) -> int:
     try:
         flags = (args.quiet, not args.no_recording, not args.no_acl)
         return run(args.scenario, args.out, args.mode, args.speed, args.duration, *flags)
-    except ValueError as exc:
+    except (ValueError, BusError) as exc:  # a bad scenario, or the launcher's bus refused
         print(f"uavrelay run: error: {exc}", file=sys.stderr)
         return 2
