@@ -23,6 +23,7 @@ import numpy as np
 from ground_station.service import GroundStation
 from uavrelay import keys
 from uavrelay.bus import add_bus_flags, bus_config
+from uavrelay.loss_pool import LossPool
 from uavrelay.messages import Event, GsAck, MessageError, Tick, TopologyMsg, decode
 from uavrelay.runtime import (
     add_scenario_flag,
@@ -48,7 +49,10 @@ def main(argv: list[str] | None = None) -> int:
     scn = load_or_exit(args.scenario, "ground_station")
     with stop.at_once(log):  # the warm-up (the chain planner's layout search) ends on SIGTERM too
         world = build_world(scn)
-        gs = GroundStation(scn, world.model)
+        pool = LossPool(world.model, autostart=False)  # no fork once the bus's threads run
+        gs = GroundStation(scn, world.model, pool.map)
+        if gs.computes_losses:  # a cold roadmap warm-up: its static losses on every core
+            pool.start()
     cfg = bus_config(args)
     bus = open_bus(cfg, "ground_station")
     ticks: queue.Queue[Tick] = queue.Queue()
@@ -80,6 +84,7 @@ def main(argv: list[str] | None = None) -> int:
             warm.join(0.1)
         if stop.is_set():  # before its token: the world never counted on it
             log.info("stopped by a signal while warming up: bye")
+            pool.close()
             bus.close()
             return 0
     if not stop.is_set():
@@ -116,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         log.error("%s: giving up", exc)
         return 1
     finally:
+        pool.close()
         bus.close()
     if skipped:
         log.warning("fell behind the clock: %d stale ticks skipped", sum(skipped))

@@ -25,6 +25,7 @@ IntArray = NDArray[np.int64]
 BoolArray = NDArray[np.bool_]
 LossFn = Callable[[FloatArray, FloatArray], FloatArray]
 HeightFn = Callable[[FloatArray, FloatArray], FloatArray]
+BatchMap = Callable[[list[tuple[FloatArray, FloatArray]]], list[FloatArray]]  # (tx, rx) batches → losses
 
 UNREACHED = -1  # hop distance of a candidate no chain reaches
 LOSS_BATCH = 40_000  # links per loss_fn call
@@ -88,11 +89,23 @@ def candidate_pairs(points: FloatArray, max_range_m: float) -> tuple[IntArray, I
     return pairs[:, 0], pairs[:, 1]
 
 
-def batched_losses(loss_fn: LossFn, tx: FloatArray, rx: FloatArray, batch: int = LOSS_BATCH) -> FloatArray:
-    """loss_fn over (B, 3) tx/rx arrays in batches of `batch` links; (B,) dB."""
+def batched_losses(
+    loss_fn: LossFn, tx: FloatArray, rx: FloatArray, batch: int = LOSS_BATCH, batch_map: BatchMap | None = None
+) -> FloatArray:
+    """loss_fn over (B, 3) tx/rx arrays in batches of `batch` links; (B,) dB.
+
+    `batch_map` (e.g. ``uavrelay.loss_pool.LossPool.map``, the same loss function on every core) takes
+    the list of batches and returns their losses; the batches are the same either way, so are the losses.
+    """
     out = np.empty(tx.shape[0], dtype=np.float64)
-    for s in range(0, tx.shape[0], batch):
-        out[s : s + batch] = loss_fn(tx[s : s + batch], rx[s : s + batch])
+    starts = range(0, tx.shape[0], batch)
+    if batch_map is None:
+        for s in starts:
+            out[s : s + batch] = loss_fn(tx[s : s + batch], rx[s : s + batch])
+        return out
+    got = batch_map([(tx[s : s + batch], rx[s : s + batch]) for s in starts])
+    for s, loss in zip(starts, got, strict=True):
+        out[s : s + batch] = loss
     return out
 
 
@@ -109,11 +122,19 @@ class RoadmapLosses:
 
 
 def roadmap_losses(
-    points: FloatArray, base_enu_m: FloatArray, loss_fn: LossFn, uav_range_m: float, base_range_m: float
+    points: FloatArray,
+    base_enu_m: FloatArray,
+    loss_fn: LossFn,
+    uav_range_m: float,
+    base_range_m: float,
+    batch_map: BatchMap | None = None,
 ) -> RoadmapLosses:
-    """Compute the static losses: every candidate pair within uav_range_m, base → candidates within range."""
+    """Compute the static losses: every candidate pair within uav_range_m, base → candidates within range.
+
+    `batch_map`: how the pairs' batches are evaluated (``batched_losses``; None: in this process).
+    """
     i, j = candidate_pairs(points, uav_range_m)
-    pair_loss = batched_losses(loss_fn, points[i], points[j])
+    pair_loss = batched_losses(loss_fn, points[i], points[j], batch_map=batch_map)
     base = np.asarray(base_enu_m, dtype=np.float64)
     near = np.flatnonzero(np.linalg.norm(points - base, axis=1) <= base_range_m).astype(np.int64)
     base_loss = batched_losses(loss_fn, np.repeat(base[None, :], near.size, axis=0), points[near])

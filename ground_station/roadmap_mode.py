@@ -26,7 +26,7 @@ import numpy as np
 
 from ground_station.chain_mode import ChainMode
 from ground_station.planner import Slot, assign
-from ground_station.roadmap import free_space_range_m
+from ground_station.roadmap import BatchMap, free_space_range_m
 from ground_station.roadmap_plan import RoadmapCore, RoadmapPlan, TargetHopSet
 from ground_station.roadmap_setup import (
     default_cache_dir,
@@ -57,8 +57,16 @@ class RoadmapFleet:
 class RoadmapMode(ChainMode):
     """Plans of the "roadmap" ground station (its state beyond ChainMode's: the roadmap, hop sets)."""
 
-    def __init__(self, scn: Scenario, model: PathLossModel, cache_dir: Path | str | None = "default") -> None:
+    def __init__(
+        self,
+        scn: Scenario,
+        model: PathLossModel,
+        cache_dir: Path | str | None = "default",
+        batch_map: BatchMap | None = None,
+    ) -> None:
+        """`batch_map`: how a cold warm-up evaluates its loss batches (a shell's ``LossPool.map``)."""
         super().__init__(scn, model)
+        self.batch_map = batch_map
         self.model = model
         self.site = SiteTerrain(model.terrain, model.frame)  # type: ignore[arg-type]
         rc = scn.reconfiguration
@@ -80,9 +88,14 @@ class RoadmapMode(ChainMode):
         """Load (or compute) the static losses and build the hop graph; sets and returns ``ready``."""
         if stop():
             return False
-        losses, self.cache_hit = static_losses(
-            self.scn, self.spec, self.model.loss_db, self.site.height_bilinear_enu, self.cache_dir
-        )
+        try:
+            losses, self.cache_hit = static_losses(
+                self.scn, self.spec, self.model.loss_db, self.site.height_bilinear_enu, self.cache_dir, self.batch_map
+            )
+        except RuntimeError:  # the shell closed its loss pool because it is stopping
+            if stop():
+                return False
+            raise
         graph = scenario_graph(self.scn, losses, self.spec.margin_db)
         sep = max(MIN_SEP_M, free_space_range_m(self.scn.links.uav_min_loss_db, self.scn.propagation.f_mhz))
         self.core = RoadmapCore(graph, losses.points, sep)

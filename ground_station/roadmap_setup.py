@@ -19,6 +19,7 @@ import numpy as np
 
 from ground_station.roadmap import (
     LIFT_M,
+    BatchMap,
     HopGraph,
     LatticeSpec,
     RoadmapLosses,
@@ -107,15 +108,23 @@ def is_cached(scn: Scenario, spec: RoadmapSpec, cache_dir: Path | None) -> bool:
 
 
 def static_losses(
-    scn: Scenario, spec: RoadmapSpec, loss_fn: LossFn, height: HeightFn, cache_dir: Path | None
+    scn: Scenario,
+    spec: RoadmapSpec,
+    loss_fn: LossFn,
+    height: HeightFn,
+    cache_dir: Path | None,
+    batch_map: BatchMap | None = None,
 ) -> tuple[RoadmapLosses, bool]:
-    """(losses, cache hit): the candidates and their static losses, from the cache or computed (minutes)."""
+    """(losses, cache hit): the candidates and their static losses, from the cache or computed.
+
+    `batch_map` evaluates the pairs' batches when they are computed (a shell's ``LossPool.map``: every core).
+    """
     points = candidates(spec.lattice, height)
     base = np.asarray(scn.base.pos_enu_m, dtype=np.float64)
     return cached_losses(
         cache_dir,
         description(scn, spec),
-        lambda: roadmap_losses(points, base, loss_fn, spec.uav_range_m, spec.base_range_m),
+        lambda: roadmap_losses(points, base, loss_fn, spec.uav_range_m, spec.base_range_m, batch_map),
     )
 
 

@@ -22,6 +22,7 @@ from ground_station.admission import Key
 from ground_station.chain_mode import ChainMode
 from ground_station.model import LossTable, Topology, loss_table
 from ground_station.reconfigure import reconfigure
+from ground_station.roadmap import BatchMap
 from ground_station.roadmap_mode import RoadmapMode
 from splat.pathloss import PathLossModel
 from uavrelay.limits import chain_hops, link_name
@@ -78,7 +79,7 @@ def to_message(
 class GroundStation:
     """Reconfiguration policy and state of the ground station."""
 
-    def __init__(self, scn: Scenario, model: PathLossModel) -> None:
+    def __init__(self, scn: Scenario, model: PathLossModel, batch_map: BatchMap | None = None) -> None:
         self.scn = scn
         self.model = model
         self.version = 0
@@ -96,12 +97,17 @@ class GroundStation:
         if kind == "chains":
             self.chains = ChainMode(scn, model)
         elif kind == "roadmap":
-            self.chains = RoadmapMode(scn, model)
+            self.chains = RoadmapMode(scn, model, batch_map=batch_map)
 
     @property
     def planner_ready(self) -> bool:
         """True once the planner may plan (the "chains" planner after its warm-up; the others at once)."""
         return self.chains is None or self.chains.ready
+
+    @property
+    def computes_losses(self) -> bool:
+        """True if the warm-up will compute static losses (the "roadmap" planner, not cached)."""
+        return isinstance(self.chains, RoadmapMode) and not self.chains.cached()
 
     @property
     def _roadmap(self) -> bool:

@@ -24,6 +24,7 @@ import numpy as np
 
 from ground_station.roadmap_mode import RoadmapFleet, RoadmapMode
 from ground_station.roadmap_setup import default_cache_dir
+from uavrelay.loss_pool import LossPool
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
 from uavrelay.tools.bench.common import summary
@@ -52,8 +53,9 @@ def first_plan(scn: Scenario, cache_dir: Path | None) -> tuple[float, RoadmapMod
     """Seconds from a ground station's start to its first full plan; its mode, plan and the world sim."""
     t0 = time.perf_counter()
     world = build_world(scn)
-    mode = RoadmapMode(scn, world.model, cache_dir)
-    mode.warm_up()
+    with LossPool(world.model) as pool:  # as the ground station's shell: a cold warm-up on every core
+        mode = RoadmapMode(scn, world.model, cache_dir, pool.map)
+        mode.warm_up()
     sim = WorldSim(scn, world)
     ids = sim.candidates(0.0)
     pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}

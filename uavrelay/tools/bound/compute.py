@@ -24,6 +24,7 @@ from ground_station.roadmap import (
     widest_chain,
 )
 from ground_station.roadmap_setup import roadmap_spec, scenario_graph, static_losses
+from uavrelay.loss_pool import LossPool
 from uavrelay.runtime import World, build_world
 from uavrelay.scenario import Scenario
 from uavrelay.tools.bound.steiner import TargetHops, TreeBound, tree_bound
@@ -92,9 +93,10 @@ def scenario_bound(scn: Scenario, opts: BoundOptions) -> dict[str, Any]:
     rspec = roadmap_spec(scn, opts.step_m, opts.margin_sigma, opts.slack_db)
     margin, f, uav_range = rspec.margin_db, scn.propagation.f_mhz, rspec.uav_range_m
     base = np.asarray(scn.base.pos_enu_m, dtype=np.float64)
-    losses, hit = static_losses(
-        scn, rspec, world.model.loss_db, world.site.height_bilinear_enu, opts.cache_dir
-    )
+    with LossPool(world.model) as pool:  # computed (not cached) static losses use every core
+        losses, hit = static_losses(
+            scn, rspec, world.model.loss_db, world.site.height_bilinear_enu, opts.cache_dir, pool.map
+        )
     t_static = time.perf_counter() - t0
     graph = scenario_graph(scn, losses, margin)
     d_base = hop_distances(graph.adj, graph.base_idx)
