@@ -199,6 +199,17 @@ def hop_distances(adj: sp.csr_matrix, sources: IntArray) -> IntArray:
     return dist
 
 
+def neighbours(indptr: NDArray[np.int32], indices: NDArray[np.int32], nodes: IntArray) -> IntArray:
+    """The column indices of the CSR rows `nodes`, concatenated (with repeats): their neighbours."""
+    starts = indptr[nodes].astype(np.int64)
+    lens = indptr[nodes + 1].astype(np.int64) - starts
+    total = int(lens.sum())
+    if total == 0:
+        return np.zeros(0, np.int64)
+    offs = np.repeat(starts - (np.cumsum(lens) - lens), lens) + np.arange(total)
+    return indices[offs].astype(np.int64)
+
+
 def fewest_relays(d_base: IntArray, tgt_idx: IntArray, direct: bool) -> int | None:
     """Fewest relays of a chain base → target: 0 if direct, else min D_base over its hop set (None: none)."""
     if direct:

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from ground_station.roadmap import UNREACHED, HopGraph
+from ground_station.roadmap import UNREACHED, HopGraph, neighbours
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -118,15 +118,17 @@ class RoadmapCore:
         src = src[allowed[src]]
         if src.size == 0:
             return dist
-        frontier = np.zeros(self.graph.n, dtype=bool)
-        frontier[src] = True
+        free = allowed.copy()  # allowed and not reached yet
+        frontier = np.unique(src)
         dist[frontier] = 1
+        free[frontier] = False
         d = 1
-        while frontier.any() and (max_depth is None or d < max_depth):
+        while frontier.size and (max_depth is None or d < max_depth):
             d += 1
-            reach = (self.pattern @ frontier.astype(np.int32)) > 0
-            frontier = reach & allowed & (dist == UNREACHED)
+            nbrs = neighbours(self.pattern.indptr, self.pattern.indices, frontier)
+            frontier = np.unique(nbrs[free[nbrs]])  # the graph is symmetric: a row's neighbours
             dist[frontier] = d
+            free[frontier] = False
         return dist
 
     def hop_margin(self, a: int, b: int) -> float:

@@ -68,11 +68,19 @@ def default_workers() -> int:
 class LossPool:
     """Worker processes holding one path-loss model; ``map`` evaluates batches of links on them."""
 
-    def __init__(self, model: PathLossModel, workers: int | None = None, autostart: bool = True) -> None:
-        """`workers`: processes (default: the cores); `autostart`: fork them at the first map that needs them."""
+    def __init__(
+        self,
+        model: PathLossModel,
+        workers: int | None = None,
+        autostart: bool = True,
+        min_links: int = MIN_PARALLEL_LINKS,
+    ) -> None:
+        """`workers`: processes (default: the cores); `autostart`: fork them at the first map that needs
+        them; `min_links`: a map of fewer links runs in this process."""
         self.model = model
         self.workers = default_workers() if workers is None else workers
         self.autostart = autostart
+        self.min_links = min_links
         self._ex: ProcessPoolExecutor | None = None
         self.broken = False  # set when the pool broke and the work went on in this process
 
@@ -98,7 +106,7 @@ class LossPool:
     def map(self, batches: Sequence[Batch]) -> list[FloatArray]:
         """The losses of each batch, in order (in this process with one worker, few links or no pool)."""
         links = sum(int(b[0].shape[0]) for b in batches)
-        parallel = self.workers > 1 and len(batches) > 1 and links >= MIN_PARALLEL_LINKS
+        parallel = self.workers > 1 and len(batches) > 1 and links >= self.min_links
         if parallel and self._ex is None and self.autostart:
             self.start()
         ex = self._ex
