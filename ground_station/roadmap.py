@@ -90,12 +90,17 @@ def candidate_pairs(points: FloatArray, max_range_m: float) -> tuple[IntArray, I
 
 
 def batched_losses(
-    loss_fn: LossFn, tx: FloatArray, rx: FloatArray, batch: int = LOSS_BATCH, batch_map: BatchMap | None = None
+    loss_fn: LossFn,
+    tx: FloatArray,
+    rx: FloatArray,
+    batch: int = LOSS_BATCH,
+    batch_map: BatchMap | None = None,
 ) -> FloatArray:
     """loss_fn over (B, 3) tx/rx arrays in batches of `batch` links; (B,) dB.
 
-    `batch_map` (e.g. ``uavrelay.loss_pool.LossPool.map``, the same loss function on every core) takes
-    the list of batches and returns their losses; the batches are the same either way, so are the losses.
+    `batch_map` (e.g. ``uavrelay.loss_pool.LossPool.map``: the same loss function on every core) takes
+    the list of batches and returns their losses; the batches are the same either way, so are the
+    losses.
     """
     out = np.empty(tx.shape[0], dtype=np.float64)
     starts = range(0, tx.shape[0], batch)

@@ -89,8 +89,9 @@ class RoadmapMode(ChainMode):
         if stop():
             return False
         try:
+            site = self.site.height_bilinear_enu
             losses, self.cache_hit = static_losses(
-                self.scn, self.spec, self.model.loss_db, self.site.height_bilinear_enu, self.cache_dir, self.batch_map
+                self.scn, self.spec, self.model.loss_db, site, self.cache_dir, self.batch_map
             )
         except RuntimeError:  # the shell closed its loss pool because it is stopping
             if stop():

@@ -34,7 +34,7 @@ MIN_PARALLEL_LINKS = 60_000  # fewer links than this run in this process (the po
 _MODEL: PathLossModel | None = None  # the worker's model, set by its initializer
 
 
-class PoolClosed(RuntimeError):
+class PoolClosedError(RuntimeError):
     """The pool was closed while a map was under way (a shell stopping): its batches were cancelled."""
 
 
@@ -118,14 +118,14 @@ class LossPool:
             try:
                 out.append(fut.result())
             except CancelledError as exc:
-                raise PoolClosed("the loss pool was closed during a map") from exc
+                raise PoolClosedError("the loss pool was closed during a map") from exc
             except BrokenProcessPool:
                 self.broken = True
                 out.append(np.asarray(self.model.loss_db(b[0], b[1]), dtype=np.float64))
         return out
 
     def close(self) -> None:
-        """End the workers: pending batches are cancelled (their map raises PoolClosed), running ones end."""
+        """End the workers: pending batches are cancelled (their map raises PoolClosedError)."""
         if self._ex is not None:
             self._ex.shutdown(wait=True, cancel_futures=True)
             self._ex = None

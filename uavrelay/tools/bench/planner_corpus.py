@@ -4,8 +4,10 @@ Per corpus scenario (``reconfiguration.planner = "roadmap"``), as the ground sta
 
 - **first plan, cold**: from the start of the ground station (terrain, model) to its first full plan
   (a slot for every relay, chains for every servable target) with an empty cache folder: the static
-  losses among the candidates are computed (the station holds its UAVs under the interim rule
-  meanwhile);
+  losses among the candidates are computed, on a ``LossPool`` (every core) as the station's shell
+  does (the station holds its UAVs under the interim rule meanwhile); the row also gives the CPU
+  seconds of the process and its workers (``cpu_s``: the work, whatever the load), the workers and
+  the 1-minute load average at its start (``load_1min``);
 - **first plan, warm**: the same with the static losses in the cache (``~/.cache/uavrelay/roadmap``,
   filled by the cold run or by ``uavrelay bound``);
 - **re-plan**: every 60 s of the scenario with the targets where they are and 60 s on (moving
@@ -15,6 +17,8 @@ Per corpus scenario (``reconfiguration.planner = "roadmap"``), as the ground sta
 
 from __future__ import annotations
 
+import os
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -24,7 +28,7 @@ import numpy as np
 
 from ground_station.roadmap_mode import RoadmapFleet, RoadmapMode
 from ground_station.roadmap_setup import default_cache_dir
-from uavrelay.loss_pool import LossPool
+from uavrelay.loss_pool import LossPool, default_workers
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
 from uavrelay.tools.bench.common import summary
@@ -32,6 +36,12 @@ from world.sim import WorldSim
 
 CORPUS = Path(__file__).resolve().parents[3] / "scenarios" / "corpus"
 REPLAN_EVERY_S = 60.0
+
+
+def _cpu_s() -> float:
+    """CPU seconds of this process and of its ended children (the loss pool's workers)."""
+    own, kids = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
 def corpus_files(names: list[str] | None = None) -> list[Path]:
@@ -97,10 +107,21 @@ def run(
         m, n_t = len(scn.uavs), len(scn.targets)
         case = f"{scn.name} (M={m}, L={n_t})"
         if cold:
+            load = os.getloadavg()[0]
+            cpu0 = _cpu_s()
             with tempfile.TemporaryDirectory(prefix="uavrelay-roadmap-") as d:
                 t_cold, mode, plan, _ = first_plan(scn, Path(d))
             results.append(
-                summary(case, "first_plan_cold_cache_s", "s", [t_cold], cache="cold (empty folder)")
+                summary(
+                    case,
+                    "first_plan_cold_cache_s",
+                    "s",
+                    [t_cold],
+                    cache="cold (empty folder)",
+                    cpu_s=round(_cpu_s() - cpu0, 3),
+                    workers=default_workers(),
+                    load_1min=round(load, 2),
+                )
             )
         warm = []
         if not RoadmapMode(scn, build_world(scn).model, default_cache_dir()).cached():
