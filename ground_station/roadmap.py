@@ -204,15 +204,20 @@ def hop_distances(adj: sp.csr_matrix, sources: IntArray) -> IntArray:
     return dist
 
 
-def neighbours(indptr: NDArray[np.int32], indices: NDArray[np.int32], nodes: IntArray) -> IntArray:
-    """The column indices of the CSR rows `nodes`, concatenated (with repeats): their neighbours."""
+def row_edges(indptr: NDArray[np.int32], nodes: IntArray) -> tuple[IntArray, IntArray]:
+    """The CSR rows `nodes`' stored entries: (row of each, its offset in indices/data), in row order."""
     starts = indptr[nodes].astype(np.int64)
     lens = indptr[nodes + 1].astype(np.int64) - starts
     total = int(lens.sum())
     if total == 0:
-        return np.zeros(0, np.int64)
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
     offs = np.repeat(starts - (np.cumsum(lens) - lens), lens) + np.arange(total)
-    return indices[offs].astype(np.int64)
+    return np.repeat(np.asarray(nodes, dtype=np.int64), lens), offs
+
+
+def neighbours(indptr: NDArray[np.int32], indices: NDArray[np.int32], nodes: IntArray) -> IntArray:
+    """The column indices of the CSR rows `nodes`, concatenated (with repeats): their neighbours."""
+    return indices[row_edges(indptr, nodes)[1]].astype(np.int64)
 
 
 def fewest_relays(d_base: IntArray, tgt_idx: IntArray, direct: bool) -> int | None:

@@ -29,7 +29,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
-from ground_station.roadmap import UNREACHED, HopGraph, neighbours
+from ground_station.roadmap import UNREACHED, HopGraph, neighbours, row_edges
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -119,14 +119,16 @@ class RoadmapCore:
         if src.size == 0:
             return dist
         free = allowed.copy()  # allowed and not reached yet
-        frontier = np.unique(src)
+        frontier = np.unique(src)  # sorted, as every later frontier
         dist[frontier] = 1
         free[frontier] = False
         d = 1
         while frontier.size and (max_depth is None or d < max_depth):
             d += 1
             nbrs = neighbours(self.pattern.indptr, self.pattern.indices, frontier)
-            frontier = np.unique(nbrs[free[nbrs]])  # the graph is symmetric: a row's neighbours
+            reached = np.zeros(self.graph.n, dtype=bool)
+            reached[nbrs[free[nbrs]]] = True  # the graph is symmetric: a row's neighbours
+            frontier = np.flatnonzero(reached)
             dist[frontier] = d
             free[frontier] = False
         return dist
@@ -154,9 +156,11 @@ class RoadmapCore:
 
     def _towards(self, d_t: IntArray, n_max: int) -> tuple[IntArray, IntArray, FloatArray]:
         """The hops (u, v, margin) one relay closer to the target (D_target(u) = D_target(v) + 1 ≤ n_max)."""
-        on = (d_t >= 1) & (d_t <= n_max)
-        sel = on[self.rows] & on[self.cols] & (d_t[self.rows] == d_t[self.cols] + 1)
-        return self.rows[sel], self.cols[sel], self.edge_margin[sel]
+        # the rows with 2 <= D_target <= n_max (then the column's D_target = D_row - 1 >= 1), in row order
+        rows, offs = row_edges(self.graph.adj.indptr, np.flatnonzero((d_t >= 2) & (d_t <= n_max)))
+        sel = d_t[self.cols[offs]] == d_t[rows] - 1
+        offs = offs[sel]
+        return rows[sel], self.cols[offs], self.edge_margin[offs]
 
     def _layered(
         self,
