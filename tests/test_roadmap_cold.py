@@ -8,9 +8,13 @@ graph and the same first plan (chains, slots and owners).
 
 from __future__ import annotations
 
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 from system_util import ROOT
 
 from ground_station.roadmap import BatchMap, batched_losses
@@ -82,3 +86,39 @@ def test_a_pool_not_started_runs_in_this_process() -> None:
     assert not pool.started
     ref = batched_losses(world.model.loss_db, tx, rx)
     assert np.array_equal(got, ref) and np.all(np.isfinite(got))
+
+
+def _children(pid: int) -> list[int]:
+    """Child process ids of pid (Linux /proc)."""
+    path = Path(f"/proc/{pid}/task/{pid}/children")
+    return [int(x) for x in path.read_text().split()] if path.exists() else []
+
+
+def test_the_workers_die_with_a_killed_shell() -> None:
+    """A shell killed outright (SIGKILL: no close) leaves no worker behind."""
+    code = (
+        "import sys\n"
+        "from uavrelay.loss_pool import LossPool\n"
+        "from uavrelay.runtime import build_world\n"
+        "from uavrelay.tools.bench.planner_corpus import roadmap_scenario\n"
+        f"pool = LossPool(build_world(roadmap_scenario({str(SCENARIO)!r})).model, workers=2)\n"
+        "pool.start()\n"
+        "print('started', flush=True)\n"
+        "sys.stdin.read()\n"
+    )
+    proc = subprocess.Popen(
+        [sys.executable, "-c", code], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True, cwd=ROOT
+    )
+    try:
+        assert proc.stdout is not None and proc.stdout.readline().strip() == "started"
+        workers = _children(proc.pid)
+        if not Path(f"/proc/{proc.pid}/task/{proc.pid}/children").exists():
+            pytest.skip("no /proc/PID/task/PID/children on this kernel")
+        assert len(workers) >= 2
+    finally:
+        proc.kill()
+        proc.wait(timeout=60)
+    deadline = time.monotonic() + 60.0
+    while any(Path(f"/proc/{w}").exists() for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(Path(f"/proc/{w}").exists() for w in workers), "a worker outlived its shell"

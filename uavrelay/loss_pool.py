@@ -8,12 +8,15 @@ The workers are forked (they start in milliseconds, the model already in their m
 ``start()`` or at the first ``map`` that needs them. A process with threads of foreign libraries (a
 Zenoh session) must not fork: it calls ``start()`` before it opens them and builds the pool with
 ``autostart=False``, so a pool it did not start runs every batch in-process. The workers ignore
-SIGINT and SIGTERM (the shell stops them with ``close``). If the pool breaks (a worker killed), the
-batches not done yet are computed in this process. The pure core only sees ``map``.
+SIGINT (the shell stops them with ``close``) and, on Linux, die with the shell whatever kills it. If
+the pool breaks (a worker killed), the batches not done yet are computed in this process. The pure
+core only sees ``map``.
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import multiprocessing
 import os
 import signal
@@ -29,6 +32,7 @@ from splat.pathloss import PathLossModel
 
 FloatArray = NDArray[np.float64]
 Batch = tuple[FloatArray, FloatArray]
+PR_SET_PDEATHSIG = 1  # prctl(2)
 MIN_PARALLEL_LINKS = 60_000  # fewer links than this run in this process (the pool's overhead)
 
 _MODEL: PathLossModel | None = None  # the worker's model, set by its initializer
@@ -39,11 +43,14 @@ class PoolClosedError(RuntimeError):
 
 
 def _init(model: PathLossModel) -> None:
-    """Worker initializer: keep the model; signals are the shell's business."""
+    """Worker initializer: keep the model; die with the shell; its Ctrl-C is the shell's business."""
     global _MODEL
     _MODEL = model
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the shell's handler, inherited by the fork
+    # Linux: SIGKILL when the shell dies, however it dies (else a worker waits on its queue for ever)
+    with contextlib.suppress(OSError, AttributeError):  # not Linux: no prctl
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
 def _losses(batch: Batch) -> FloatArray:
