@@ -80,6 +80,8 @@ def goals_from_topology(
         return []
     base, peers, target = kept_links(topo, uav, scn.mpc.paths)
     margin = scn.mpc.link_margin_db  # plan this far inside each limit, so that fading rarely breaks it
+    if scn.reconfiguration.planner == "roadmap" and topo.slot_of(uav) is not None:
+        margin = scn.mpc.slot_link_margin_db  # the slot's hops hold at the planner's margin: hold the slot
     goals: list[LinkGoal] = []
     if base:
         goals.append(

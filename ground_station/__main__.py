@@ -15,6 +15,7 @@ A signal stops the warm-up between two layouts.
 from __future__ import annotations
 
 import argparse
+import json
 import queue
 import threading
 
@@ -111,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
                     decision.topology.reason,
                     served,
                 )
+                if decision.topology.slots:
+                    log.info("t=%.0f s slots %s", tick.t_s, json.dumps(decision.topology.slots))
             bus.publish(keys.gs_ack(cfg.run), GsAck(k=tick.k, version=gs.version, drops=bus.drops.total))
     except TimeoutError as exc:
         log.error("%s: giving up", exc)

@@ -14,6 +14,9 @@ before break, slots on the bus, resuming after a restart); the plan comes from
   and where it will be ``lookahead_s`` on; only its column of losses is recomputed.
 - **Slots → UAVs**: a UAV keeps the candidate it flew to in the previous plan; the other slots go to
   the free UAVs by a linear assignment on squared flight time at the speed limits (3)–(4).
+- **Repair**: a chain that lost a UAV stays the previous plan's chain (candidates, not UAVs), so the
+  planner keeps it when its hops still hold and the lost UAV's candidate goes to a free UAV: one UAV
+  flies to fill the gap instead of a new chain being flown from scratch.
 """
 
 from __future__ import annotations
@@ -149,13 +152,9 @@ class RoadmapMode(ChainMode):
         prev_plan, prev_owner = None, {}
         if previous is not None:
             prev_owner = {c: u for c, u in previous.owner.items() if u in live}
-            # a chain with a lost UAV is planned anew (its surviving prefix may still be reused)
-            chains = tuple(
-                tuple(c if all(v in prev_owner for v in c) else c[: _cut(c, prev_owner)] for c in cs)
-                for cs in previous.plan.chains
-            )
-            old = previous.plan
-            prev_plan = RoadmapPlan(chains, old.margins_db, old.fewest, old.order)
+            # a chain with a lost UAV is kept whole: repaired, the lost UAV's candidate goes to a free
+            # UAV while the others hold theirs (the planner still replaces the chain if a hop broke)
+            prev_plan = previous.plan
         plan = core.plan(hops, len(ids), prev_plan, redundancy=self.scn.reconfiguration.roadmap_redundancy)
         nodes = plan.relays
         owner = {c: prev_owner[c] for c in nodes if c in prev_owner}
@@ -180,22 +179,16 @@ class RoadmapMode(ChainMode):
         relays = [len(cs[0]) if cs else 0 for cs in p.chains]
         margins = [round(float(ms[0]), 2) if ms else None for ms in p.margins_db]
         spare = [len(cs) - 1 for cs in p.chains]
+        planned = [[list(c) for c in cs] for cs in self.plan.chains_uav]
         self.note = (
             f"roadmap: relays {relays}, fewest {list(p.fewest)}, margins {margins} dB, second chains {spare}"
+            f", planned {planned}"
         )
 
     def _planned(self) -> list[list[tuple[int, ...]]]:
         """The plan's chains per target (primary first; none for an unserved target)."""
         assert self.plan is not None
         return [list(cs) for cs in self.plan.chains_uav]
-
-
-def _cut(chain: tuple[int, ...], owner: dict[int, int]) -> int:
-    """Length of the chain's prefix whose candidates all still have a UAV."""
-    for i, v in enumerate(chain):
-        if v not in owner:
-            return i
-    return len(chain)
 
 
 def _slot(p: np.ndarray) -> Slot:

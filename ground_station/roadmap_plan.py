@@ -22,7 +22,7 @@ The rule (``RoadmapCore.plan``):
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ground_station.roadmap import UNREACHED, HopGraph
+from ground_station.roadmap_layers import layered, towards
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -150,54 +151,6 @@ class RoadmapCore:
         hit = np.flatnonzero(tgt.idx == chain[-1])
         return min(self.prefix_margin(chain), float(tgt.margin_db[hit[0]]) if hit.size else -np.inf)
 
-    def _towards(self, d_t: IntArray, n_max: int) -> tuple[IntArray, IntArray, FloatArray]:
-        """The hops (u, v, margin) one relay closer to the target (D_target(u) = D_target(v) + 1 ≤ n_max)."""
-        on = (d_t >= 1) & (d_t <= n_max)
-        sel = on[self.rows] & on[self.cols] & (d_t[self.rows] == d_t[self.cols] + 1)
-        return self.rows[sel], self.cols[sel], self.edge_margin[sel]
-
-    def _layered(
-        self,
-        first: IntArray,
-        first_val: FloatArray,
-        d_t: IntArray,
-        n: int,
-        tgt_margin: FloatArray,
-        edges: tuple[IntArray, IntArray, FloatArray],
-    ) -> tuple[Nodes, float] | None:
-        """Widest path of n relays from the first layer (nodes with D_target = n) to a target hop.
-
-        Layer h holds nodes with D_target = n − h + 1; best[v] = max over u of min(best[u], m(u, v)).
-        `edges`: the hops one relay closer to the target (``_towards``, for D_target ≤ n at least).
-        """
-        self.counts.bottleneck += 1
-        best = np.full(self.graph.n, -np.inf)
-        pred = np.full(self.graph.n, -1, dtype=np.int64)
-        ok = d_t[first] == n
-        if not ok.any():
-            return None
-        np.maximum.at(best, first[ok], first_val[ok])
-        r, c, m = edges
-        keep = d_t[r] <= n
-        r, c, m = r[keep], c[keep], m[keep]
-        for h in range(2, n + 1):
-            e = d_t[r] == n - h + 2
-            rows, cols = r[e], c[e]
-            cand = np.minimum(best[rows], m[e])
-            order = np.lexsort((-cand, cols))
-            cols_o = cols[order]
-            firsts = np.flatnonzero(np.r_[True, cols_o[1:] != cols_o[:-1]]) if cols_o.size else cols_o
-            best[cols_o[firsts]] = cand[order][firsts]
-            pred[cols_o[firsts]] = rows[order][firsts]
-        score = np.where(d_t == 1, np.minimum(best, tgt_margin), -np.inf)
-        v = int(np.argmax(score))
-        if not np.isfinite(score[v]):
-            return None
-        path = [v]
-        while len(path) < n:
-            path.append(int(pred[path[-1]]))
-        return tuple(reversed(path)), float(score[v])
-
     def _options(
         self,
         st: _State,
@@ -279,8 +232,10 @@ class RoadmapCore:
                 else:
                     first = self.graph.base_idx[allowed[self.graph.base_idx]]
                     val = self.base_margin[first]
-                edges = edges if edges is not None else self._towards(d_t, k + 1)
-                got = self._layered(first, val, d_t, n, tgt_margin, edges)
+                if edges is None:
+                    edges = towards(self.rows, self.cols, self.edge_margin, d_t, k + 1)
+                self.counts.bottleneck += 1
+                got = layered(self.graph.n, first, val, d_t, n, tgt_margin, edges)
                 if got is None:
                     continue
                 nodes, margin = opt.prefix + got[0], min(opt.margin_db, got[1])
@@ -318,48 +273,53 @@ class RoadmapCore:
         redundancy: bool = True,
         share: bool = True,
     ) -> RoadmapPlan:
-        """Chains for every target the budget (UAVs) allows; see the module's rule."""
+        """Chains for every target the budget (UAVs) allows; see the module's rule.
+
+        The primary chains are placed in priority order: fewest relays first. When that order leaves
+        a reachable target unserved, the reverse order (the costliest first, so the cheaper ones branch
+        off its chain) and the previous plan's order are tried too; the plan serving most targets wins,
+        ties to the previous order (a target being served or flown to is not dropped for another), then
+        to the fewest relays, then to the first tried.
+        """
         n_t = len(hops)
         fewest = [self._fewest(h) for h in hops]
-        order = sorted(range(n_t), key=lambda l: (fewest[l] is None, fewest[l] or 0, l))
-        st = _State(np.zeros(self.graph.n, dtype=bool), budget)
-        chains: list[list[Nodes]] = [[] for _ in range(n_t)]
-        margins: list[list[float]] = [[] for _ in range(n_t)]
-
-        def old(l: int, i: int) -> Nodes:
-            if previous is None or l >= len(previous.chains) or len(previous.chains[l]) <= i:
-                return ()
-            return previous.chains[l][i]
-
+        first = sorted(range(n_t), key=lambda l: (fewest[l] is None, fewest[l] or 0, l))
+        orders = [tuple(first)]
+        reach = [l for l in first if fewest[l] is not None]
+        prev_order = tuple(previous.order) if previous is not None and len(previous.order) == n_t else None
         mine = [
             self._near(previous.chains[l]) if previous and l < len(previous.chains) else None
             for l in range(n_t)
         ]
+        best = self._primaries(orders[0], hops, fewest, budget, previous, mine, share)
+        if any(not best[1][l] for l in reach):
+            rest = [l for l in first if fewest[l] is None]
+            more = [tuple(sorted(reach, key=lambda l: (-(fewest[l] or 0), l)) + rest)]
+            if prev_order is not None:
+                more.append(prev_order)
+            tried = [best]
+            for o in more:
+                if o not in orders:
+                    orders.append(o)
+                    tried.append(self._primaries(o, hops, fewest, budget, previous, mine, share))
 
-        def others(l: int) -> BoolArray | None:
-            """Candidates near other targets' previous chains (and not near l's own)."""
-            near = [m for j, m in enumerate(mine) if j != l and m is not None]
-            if not near:
-                return None
-            out: BoolArray = np.logical_or.reduce(near)
-            own = mine[l]
-            return out & ~own if own is not None else out
+            def key(i: int) -> tuple[int, bool, int, int]:
+                served = sum(1 for cs in tried[i][1] if cs)
+                return (-served, orders[i] != prev_order, len(tried[i][0].used), i)
 
-        for l in order:
-            k = fewest[l]
-            if k is None:
-                continue
-            got = self._chain(st, hops[l], k, old(l, 0), share, others(l))
-            if got is not None:
-                self._place(st, got[0])
-                chains[l].append(got[0])
-                margins[l].append(got[1])
+            best = tried[min(range(len(tried)), key=key)]
+        st, chains, margins, order = best
         if redundancy:
+            others = self._others(mine)
             # targets that had a second chain keep it first (stability), then the weakest first
-            for l in sorted((l for l in order if chains[l]), key=lambda l: (not old(l, 1), margins[l][0], l)):
+            for l in sorted(
+                (l for l in order if chains[l]), key=lambda l: (not _old(previous, l, 1), margins[l][0], l)
+            ):
                 k = fewest[l]
                 assert k is not None
-                got = self._chain(st, hops[l], k, old(l, 1), False, others(l)) if st.left > 0 else None
+                got = None
+                if st.left > 0:
+                    got = self._chain(st, hops[l], k, _old(previous, l, 1), False, others(l))
                 if got is not None:
                     self._place(st, got[0])
                     chains[l].append(got[0])
@@ -371,6 +331,46 @@ class RoadmapCore:
             tuple(order),
         )
 
+    def _primaries(
+        self,
+        order: tuple[int, ...],
+        hops: Sequence[TargetHopSet],
+        fewest: list[int | None],
+        budget: int,
+        previous: RoadmapPlan | None,
+        mine: list[BoolArray | None],
+        share: bool,
+    ) -> tuple[_State, list[list[Nodes]], list[list[float]], tuple[int, ...]]:
+        """The primary chains placed in one priority order: (state, chains, margins, order)."""
+        st = _State(np.zeros(self.graph.n, dtype=bool), budget)
+        chains: list[list[Nodes]] = [[] for _ in hops]
+        margins: list[list[float]] = [[] for _ in hops]
+        others = self._others(mine)
+        for l in order:
+            k = fewest[l]
+            if k is None:
+                continue
+            got = self._chain(st, hops[l], k, _old(previous, l, 0), share, others(l))
+            if got is not None:
+                self._place(st, got[0])
+                chains[l].append(got[0])
+                margins[l].append(got[1])
+        return st, chains, margins, order
+
+    @staticmethod
+    def _others(mine: list[BoolArray | None]) -> Callable[[int], BoolArray | None]:
+        """Per target, the candidates near other targets' previous chains (and not near its own)."""
+
+        def others(l: int) -> BoolArray | None:
+            near = [m for j, m in enumerate(mine) if j != l and m is not None]
+            if not near:
+                return None
+            out: BoolArray = np.logical_or.reduce(near)
+            own = mine[l]
+            return out & ~own if own is not None else out
+
+        return others
+
     def _fewest(self, tgt: TargetHopSet) -> int | None:
         """k_l: the fewest relays of a chain to the target on the whole graph (None: none)."""
         if tgt.idx.size == 0:
@@ -378,3 +378,10 @@ class RoadmapCore:
         d = self.d_base[tgt.idx]
         d = d[d != UNREACHED]
         return int(d.min()) if d.size else None
+
+
+def _old(previous: RoadmapPlan | None, l: int, i: int) -> Nodes:
+    """Target l's i-th chain in the previous plan (() if none)."""
+    if previous is None or l >= len(previous.chains) or len(previous.chains[l]) <= i:
+        return ()
+    return previous.chains[l][i]

@@ -176,9 +176,10 @@ def test_the_planner_calls_grow_linearly_with_targets_and_not_with_the_fleet(n_t
         core.plan(targets, budget)
         calls.append((core.counts.bfs - base_bfs, core.counts.bottleneck))
     for bfs, bottleneck in calls:
-        # per target: one search for its chain and one for its second chain; a few bottleneck searches each
-        assert bfs <= 2 * n_targets
-        assert bottleneck <= 2 * 3 * n_targets
+        # per target: one search for its chain in each of at most 3 priority orders and one for its second
+        # chain; a few bottleneck searches each
+        assert bfs <= 4 * n_targets
+        assert bottleneck <= 4 * 3 * n_targets
 
 
 def test_an_empty_target_hop_set_is_unserved() -> None:
@@ -187,3 +188,41 @@ def test_an_empty_target_hop_set_is_unserved() -> None:
     plan = core.plan([TargetHopSet(np.zeros(0, dtype=np.int64), np.zeros(0))], budget=8)
     assert plan.fewest == (None,) and plan.chains == ((),)
     assert isinstance(plan, RoadmapPlan) and plan.relays == []
+
+
+def line_graph(hops: list[tuple[int, int, float]], n: int, base: list[int]) -> tuple[HopGraph, np.ndarray]:
+    """A hand-made hop graph: hops (a, b, margin dB), base hops to `base` (margin 5 dB), points 1 km apart."""
+    rows = [a for a, b, _ in hops] + [b for a, b, _ in hops]
+    cols = [b for a, b, _ in hops] + [a for a, b, _ in hops]
+    vals = [m + 1.0 for *_, m in hops] * 2
+    adj = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    pts = np.array([[1000.0 * i, 0.0, 500.0] for i in range(n)])
+    return HopGraph(n, 3.0, adj, np.array(base, dtype=np.int64), np.full(len(base), 5.0)), pts
+
+
+def _hops(idx: list[int], margin_db: list[float]) -> TargetHopSet:
+    return TargetHopSet(np.array(idx, dtype=np.int64), np.array(margin_db))
+
+
+def test_a_short_fleet_tries_the_costliest_target_first_when_that_serves_more() -> None:
+    # A is reached widest by base → 1 → 5 (2 relays), narrowly by base → 0 → 2; B only by 0 → 2 → 3 → 4.
+    # Fewest-first places A on 1 → 5 and leaves B 4 relays short; B first lets A branch off at 2.
+    graph, pts = line_graph([(0, 2, 1.0), (2, 3, 1.0), (3, 4, 1.0), (1, 5, 5.0)], 6, [0, 1])
+    core = RoadmapCore(graph, pts, 100.0)
+    a, b = _hops([5, 2], [5.0, 1.0]), _hops([4], [2.0])
+    plan = core.plan([a, b], budget=4, redundancy=False)
+    assert plan.chains[0] and plan.chains[1]
+    assert plan.chains[1][0] == (0, 2, 3, 4) and plan.chains[0][0] == (0, 2)
+    assert len(plan.relays) == 4
+
+
+def test_a_target_being_served_is_not_dropped_for_an_equal_count() -> None:
+    # X needs 3 relays, Y 2, on disjoint branches; 3 UAVs serve one of them. The previous plan served X.
+    graph, pts = line_graph([(0, 1, 2.0), (1, 2, 2.0), (3, 4, 2.0)], 5, [0, 3])
+    core = RoadmapCore(graph, pts, 100.0)
+    x, y = _hops([2], [2.0]), _hops([4], [2.0])
+    fresh = core.plan([x, y], budget=3, redundancy=False)
+    assert fresh.chains[1] and not fresh.chains[0]  # fewest first: Y
+    previous = RoadmapPlan((((0, 1, 2),), ()), ((2.0,), ()), (3, 2), (0, 1))
+    kept = core.plan([x, y], budget=3, previous=previous, redundancy=False)
+    assert kept.chains[0] == ((0, 1, 2),) and not kept.chains[1]

@@ -1,0 +1,65 @@
+"""The roadmap planner's layered bottleneck search (design.md §11): the widest chain of n relays.
+
+Pure numpy on the hop graph's edge list and a target's relay distances D_target (1 on its hop set):
+``towards`` keeps the hops one relay closer to the target, ``layered`` runs the widest-path recursion
+layer by layer over them. Used by ``ground_station.roadmap_plan``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+Edges = tuple[IntArray, IntArray, FloatArray]
+
+
+def towards(rows: IntArray, cols: IntArray, margin_db: FloatArray, d_t: IntArray, n_max: int) -> Edges:
+    """The hops (u, v, margin dB) one relay closer to the target (D_target(u) = D_target(v) + 1 ≤ n_max)."""
+    on = (d_t >= 1) & (d_t <= n_max)
+    sel = on[rows] & on[cols] & (d_t[rows] == d_t[cols] + 1)
+    return rows[sel], cols[sel], margin_db[sel]
+
+
+def layered(
+    n_nodes: int,
+    first: IntArray,
+    first_val: FloatArray,
+    d_t: IntArray,
+    n: int,
+    tgt_margin: FloatArray,
+    edges: Edges,
+) -> tuple[tuple[int, ...], float] | None:
+    """Widest path of n relays from the first layer (nodes with D_target = n) to a target hop.
+
+    Layer h holds nodes with D_target = n − h + 1; best[v] = max over u of min(best[u], m(u, v)).
+    `first_val`: the margin (dB) of reaching each first-layer node; `tgt_margin`: per node, its hop's
+    margin to the target (−inf off the hop set); `edges`: ``towards``'s hops, for D_target ≤ n at least.
+    """
+    best = np.full(n_nodes, -np.inf)
+    pred = np.full(n_nodes, -1, dtype=np.int64)
+    ok = d_t[first] == n
+    if not ok.any():
+        return None
+    np.maximum.at(best, first[ok], first_val[ok])
+    r, c, m = edges
+    keep = d_t[r] <= n
+    r, c, m = r[keep], c[keep], m[keep]
+    for h in range(2, n + 1):
+        e = d_t[r] == n - h + 2
+        rows, cols = r[e], c[e]
+        cand = np.minimum(best[rows], m[e])
+        order = np.lexsort((-cand, cols))
+        cols_o = cols[order]
+        firsts = np.flatnonzero(np.r_[True, cols_o[1:] != cols_o[:-1]]) if cols_o.size else cols_o
+        best[cols_o[firsts]] = cand[order][firsts]
+        pred[cols_o[firsts]] = rows[order][firsts]
+    score = np.where(d_t == 1, np.minimum(best, tgt_margin), -np.inf)
+    v = int(np.argmax(score))
+    if not np.isfinite(score[v]):
+        return None
+    path = [v]
+    while len(path) < n:
+        path.append(int(pred[path[-1]]))
+    return tuple(reversed(path)), float(score[v])
