@@ -67,6 +67,22 @@ def kept_links(topo: TopologyMsg, uav: int, paths: str) -> tuple[bool, list[tupl
     return base, peers, target
 
 
+def holds_slot(scn: Scenario, uav: int, topo: TopologyMsg, tick: Tick) -> bool:
+    """True if the UAV flies to its "roadmap" slot without link goals: it is within mpc.slot_hold_m.
+
+    A roadmap slot's hops hold at the planner's margin by construction; near it, the MPC's link
+    planes (upper planes over the reachable box, lifted by any shadowed sample in it) can only push
+    the UAV off the slot where its links hold. Farther off, on its way, it keeps its links.
+    """
+    slot = topo.slot_of(uav)
+    own = tick.state_of(uav)
+    if scn.reconfiguration.planner != "roadmap" or slot is None or own is None:
+        return False
+    hold = scn.mpc.slot_hold_m
+    hold_m = scn.reconfiguration.roadmap_step_m if hold is None else hold
+    return float(np.linalg.norm(np.asarray(own.pos_enu_m) - slot)) <= hold_m
+
+
 def goals_from_topology(
     scn: Scenario, uav: int, topo: TopologyMsg | None, tick: Tick, model: PathLossModel | None = None
 ) -> list[LinkGoal]:
@@ -74,14 +90,15 @@ def goals_from_topology(
 
     A UAV in no path stands by (agents.standby), choosing its hop by model margin when model is given,
     unless the topology gives it a slot: then it has no link goal and flies to that slot (the roadmap
-    planner's interim rule, holding at a safe height until its first plan).
+    planner's interim rule, holding at a safe height until its first plan). A UAV near its roadmap
+    slot holds it without link goals (``holds_slot``).
     """
     if topo is None or uav not in topo.uavs:
         return []
     base, peers, target = kept_links(topo, uav, scn.mpc.paths)
+    if holds_slot(scn, uav, topo, tick):
+        return []
     margin = scn.mpc.link_margin_db  # plan this far inside each limit, so that fading rarely breaks it
-    if scn.reconfiguration.planner == "roadmap" and topo.slot_of(uav) is not None:
-        margin = scn.mpc.slot_link_margin_db  # the slot's hops hold at the planner's margin: hold the slot
     goals: list[LinkGoal] = []
     if base:
         goals.append(

@@ -148,8 +148,11 @@ class MpcPlanner:
         lo, hi = reach_box(pos, state.vel_prev_mps, self.limits, s.horizon, s.ts_s)
         pts = box_samples(lo, hi, self.unit)
         ground = self.site.height_nearest_enu(pts[:, 0], pts[:, 1])
-        pts[:, 2] = np.maximum(pts[:, 2], ground + 1.0)  # no samples underground
-        pts = unique_rows(pts)  # lifting to the ground can make samples coincide
+        # no samples below the clearance floor (6): the UAV may not fly there, and a sample near the
+        # ground behind a ridge (tens of dB more) would lift the upper plane far above the loss where
+        # the UAV is, a phantom violation that sends it off its slot
+        pts[:, 2] = np.maximum(pts[:, 2], ground + max(self.airspace.clearance_m, 1.0))
+        pts = unique_rows(pts)  # lifting to the floor can make samples coincide
         t1 = self._tick()
         losses = self._losses(pts, goals)
         t2 = self._tick()

@@ -140,8 +140,9 @@ class MpcSpec:
     standby: bool = True  # a UAV outside every path waits inside the weakest chain (agents/standby.py)
     slot_weight: float = checked(0.02, ge=0.0)  # pull (cost per m) to the planned slot ("chains" planner)
     slot_radius_m: float = checked(25.0, ge=0.0)  # no pull within this of the slot (each axis)
-    # "roadmap": the link margin of a UAV with a slot (its slot's hops hold at the planner's margin)
-    slot_link_margin_db: float = checked(1.0, ge=0.0)
+    # "roadmap": within this of its slot a UAV flies to it without link goals (the slot's hops hold by
+    # construction); absent: the roadmap's lattice step; 0: never
+    slot_hold_m: float | None = checked(None, ge=0.0)
 
 
 @dataclass(frozen=True)
