@@ -79,6 +79,17 @@ class UavState:
     vel_prev_mps: FloatArray
 
 
+SLOT_RADIUS_M = 25.0  # the slot box's half-side by default
+ROADMAP_SLOT_RADIUS_M = 2.0  # ... under the "roadmap" planner, whose slots hold at their lattice point
+
+
+def slot_radius_m(scn: Scenario) -> float:
+    """The slot box's half-side (m): mpc.slot_radius_m, else 25 m (2 m under the "roadmap" planner)."""
+    if scn.mpc.slot_radius_m is not None:
+        return scn.mpc.slot_radius_m
+    return ROADMAP_SLOT_RADIUS_M if scn.reconfiguration.planner == "roadmap" else SLOT_RADIUS_M
+
+
 def mpc_settings(scn: Scenario) -> MpcSettings:
     """A scenario's MPC settings ([mpc] table), with T_S = clock.tick_s."""
     m = scn.mpc
@@ -90,5 +101,5 @@ def mpc_settings(scn: Scenario) -> MpcSettings:
         min_loss_plane=m.min_loss_plane,
         lower_slack_max_db=m.lower_slack_max_db,
         slot_weight=m.slot_weight,
-        slot_radius_m=m.slot_radius_m,
+        slot_radius_m=slot_radius_m(scn),
     )

@@ -10,12 +10,12 @@ the UAV may not fly.
 from __future__ import annotations
 
 import numpy as np
+from system_util import ROOT
 
 from agents.mpc import MpcPlanner, reach_box
 from agents.planes import box_samples
 from agents.problem import LinkGoal, UavState, mpc_settings
 from splat.terrain import SiteTerrain
-from system_util import ROOT
 from uavrelay.runtime import build_world
 from uavrelay.scenario import load_scenario
 

@@ -139,7 +139,9 @@ class MpcSpec:
     link_margin_db: float = checked(3.0, ge=0.0)  # plan this far below each loss limit (a fading margin)
     standby: bool = True  # a UAV outside every path waits inside the weakest chain (agents/standby.py)
     slot_weight: float = checked(0.02, ge=0.0)  # pull (cost per m) to the planned slot ("chains" planner)
-    slot_radius_m: float = checked(25.0, ge=0.0)  # no pull within this of the slot (each axis)
+    # no pull within this of the slot (each axis); absent: 25 m, and 2 m under the "roadmap" planner (its
+    # hops hold at the lattice point: over rugged terrain a loss varies by tens of dB within 25 m)
+    slot_radius_m: float | None = checked(None, ge=0.0)
     # "roadmap": within this of its slot a UAV flies to it without link goals (the slot's hops hold by
     # construction); absent: the roadmap's lattice step; 0: never
     slot_hold_m: float | None = checked(None, ge=0.0)
