@@ -76,10 +76,9 @@ def holds_slot(scn: Scenario, uav: int, topo: TopologyMsg, tick: Tick) -> bool:
     """
     slot = topo.slot_of(uav)
     own = tick.state_of(uav)
-    if scn.reconfiguration.planner != "roadmap" or slot is None or own is None:
+    hold_m = scn.slot_hold_m()
+    if hold_m <= 0 or slot is None or own is None:
         return False
-    hold = scn.mpc.slot_hold_m
-    hold_m = scn.reconfiguration.roadmap_step_m if hold is None else hold
     return float(np.linalg.norm(np.asarray(own.pos_enu_m) - slot)) <= hold_m
 
 

@@ -124,6 +124,17 @@ class Scenario:
             self.base.max_loss_db, self.links.uav_max_loss_db, tuple(t.max_loss_db for t in self.targets)
         )
 
+    def slot_hold_m(self) -> float:
+        """How near its "roadmap" slot a UAV holds it (m): mpc.slot_hold_m, else the lattice step; 0: never.
+
+        Such a UAV flies to the slot without link goals, and a roadmap chain is admitted only once each
+        of its UAVs is this near its slot (its hops hold there by construction).
+        """
+        if self.reconfiguration.planner != "roadmap":
+            return 0.0
+        hold = self.mpc.slot_hold_m
+        return self.reconfiguration.roadmap_step_m if hold is None else hold
+
     def to_airspace(self) -> Airspace:
         """The airspace limits for the MPC."""
         return self.airspace.to_airspace()
