@@ -12,6 +12,7 @@ from system_util import ROOT
 
 from agents.__main__ import goals_from_topology
 from ground_station.roadmap_mode import RoadmapMode
+from ground_station.roadmap_plan import TargetHopSet
 from uavrelay.messages import Tick, TopologyMsg
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
@@ -112,3 +113,68 @@ def test_an_agent_with_a_slot_and_no_path_flies_to_it_alone(tmp_path: Path) -> N
     assert goals_from_topology(scn, 1, held, tick) == []  # no standby goal: the slot alone
     bare = TopologyMsg(**common, slots={})
     assert goals_from_topology(scn, 1, bare, tick)  # without a slot it stands by as before
+
+
+def test_a_chain_that_lost_a_uav_is_repaired_in_place(mode: tuple[Scenario, RoadmapMode, list[int]]) -> None:
+    """The lost UAV's candidate goes to a free UAV; the chain and the other UAVs' slots stay."""
+    scn, rm, _ = mode
+    assert rm.core is not None
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
+    ids = sorted(pos)
+    widest = rm.plan_for(ids, pos, tg, tg, None)
+    l = max(range(len(tg)), key=lambda j: len(widest.plan.chains[j][0]) if widest.plan.chains[j] else 0)
+    assert len(widest.plan.chains[l][0]) >= 2
+    orig = rm.hop_set
+    full = orig(l, tg[l], tg[l])
+    end = widest.plan.chains[l][0][-1]
+
+    def without_end(j: int, now: np.ndarray, ahead: np.ndarray) -> TargetHopSet:
+        got = orig(j, now, ahead)
+        return TargetHopSet(got.idx[got.idx != end], got.margin_db[got.idx != end]) if j == l else got
+
+    rm.hop_set = without_end  # type: ignore[method-assign]
+    try:
+        other = rm.plan_for(ids, pos, tg, tg, None)  # a valid chain that is not the widest
+    finally:
+        rm.hop_set = orig  # type: ignore[method-assign]
+    chain = other.plan.chains[l][0]
+    assert chain != widest.plan.chains[l][0] and chain[-1] in set(full.idx.tolist())
+    at = {u: np.asarray(s, dtype=np.float64) for u, s in other.slots.items()}
+    placed = {u: at.get(u, p) for u, p in pos.items()}
+    lost = other.owner[chain[0]]
+    live = [u for u in ids if u != lost]
+    again = rm.plan_for(live, {u: placed[u] for u in live}, tg, tg, other)
+    assert again.plan.chains[l][0] == chain  # repaired, not planned anew
+    for c in chain[1:]:
+        assert again.owner[c] == other.owner[c]  # the others hold their slots
+    assert again.owner[chain[0]] in live
+
+
+def test_a_waiting_chain_is_admitted_only_with_its_uavs_at_their_slots(
+    mode: tuple[Scenario, RoadmapMode, list[int]],
+) -> None:
+    scn, rm, _ = mode
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
+    rm.plan = rm.plan_for(sorted(pos), pos, tg, tg, None)
+    chain = next(cs[0] for cs in rm.plan.chains_uav if cs)
+    where = {f"uav{u}": np.asarray(s, dtype=np.float64) + 10.0 for u, s in rm.plan.slots.items()}
+    assert rm.placed(chain, where)
+    where[f"uav{chain[0]}"] = where[f"uav{chain[0]}"] + np.array([scn.slot_hold_m() + 50.0, 0.0, 0.0])
+    assert not rm.placed(chain, where)
+
+
+def test_an_agent_near_its_roadmap_slot_holds_it_without_link_goals() -> None:
+    scn = load_scenario(SCENARIO)
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tick = _tick(scn, pos)
+    common: dict[str, Any] = dict(version=1, t_s=0.0, k=0, reason="plan", base_uavs=[1], edges=[])
+    common |= dict(target_of={"1": 0}, paths=[[0, [1], 1.0]], objective=0.0, unserved=[1], uavs=sorted(pos))
+    near = (pos[1] + np.array([scn.slot_hold_m() - 20.0, 0.0, 0.0])).tolist()
+    far = (pos[1] + np.array([scn.slot_hold_m() + 20.0, 0.0, 0.0])).tolist()
+    assert goals_from_topology(scn, 1, TopologyMsg(**common, slots={"1": near}, pending=[]), tick) == []
+    kinds = {
+        g.kind for g in goals_from_topology(scn, 1, TopologyMsg(**common, slots={"1": far}, pending=[]), tick)
+    }
+    assert kinds == {"base", "target"}  # on its way it keeps its links
