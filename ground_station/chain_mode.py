@@ -237,16 +237,12 @@ class ChainMode:
 
         def p_of(key: Key) -> float:
             l, uavs = key
-            if any(f"uav{u}" not in where for u in uavs) or not self.placed(uavs, where):
+            if any(f"uav{u}" not in where for u in uavs):
                 return 0.0
             margin = chain_margins_db(uavs, l, where, lim, self.planner.loss)
             return service_probability(margin, self.planner.sigma_db)
 
         return self.admission.sense(tick.measured_db, p_of)
-
-    def placed(self, uavs: tuple[int, ...], where: dict[str, np.ndarray]) -> bool:
-        """True if a waiting chain's UAVs are where it may be admitted (here: anywhere)."""
-        return True
 
     def admitted(self, table: LossTable, current: Topology | None) -> Topology:
         """The topology after an admission: a target whose planned chain is routed drops its old ones."""

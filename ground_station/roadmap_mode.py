@@ -185,30 +185,10 @@ class RoadmapMode(ChainMode):
             f", planned {planned}"
         )
 
-    def placed(self, uavs: tuple[int, ...], where: dict[str, np.ndarray]) -> bool:
-        """True if each UAV of a waiting chain is within ``Scenario.slot_hold_m`` of its slot.
-
-        The chain holds by construction at its slots; admitted earlier, on a lucky tick with a UAV still
-        on its way, it flickers, and its links (MPC goals once routed) slow the UAV's last stretch.
-        """
-        hold_m = self.scn.slot_hold_m()
-        slots = self.slots() or {}
-        if hold_m <= 0:
-            return True
-        return all(
-            u in slots and float(np.linalg.norm(where[f"uav{u}"] - np.asarray(slots[u]))) <= hold_m
-            for u in uavs
-        )
-
     def _planned(self) -> list[list[tuple[int, ...]]]:
         """The plan's chains per target (primary first; none for an unserved target)."""
         assert self.plan is not None
         return [list(cs) for cs in self.plan.chains_uav]
-
-
-def _dist_m(p: np.ndarray, slot: Slot) -> float:
-    """Distance (m) from a position to a slot."""
-    return float(np.linalg.norm(np.asarray(p, dtype=np.float64) - np.asarray(slot)))
 
 
 def _slot(p: np.ndarray) -> Slot:

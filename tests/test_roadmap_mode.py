@@ -151,20 +151,6 @@ def test_a_chain_that_lost_a_uav_is_repaired_in_place(mode: tuple[Scenario, Road
     assert again.owner[chain[0]] in live
 
 
-def test_a_waiting_chain_is_admitted_only_with_its_uavs_at_their_slots(
-    mode: tuple[Scenario, RoadmapMode, list[int]],
-) -> None:
-    scn, rm, _ = mode
-    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
-    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
-    rm.plan = rm.plan_for(sorted(pos), pos, tg, tg, None)
-    chain = next(cs[0] for cs in rm.plan.chains_uav if cs)
-    where = {f"uav{u}": np.asarray(s, dtype=np.float64) + 10.0 for u, s in rm.plan.slots.items()}
-    assert rm.placed(chain, where)
-    where[f"uav{chain[0]}"] = where[f"uav{chain[0]}"] + np.array([scn.slot_hold_m() + 50.0, 0.0, 0.0])
-    assert not rm.placed(chain, where)
-
-
 def test_an_agent_near_its_roadmap_slot_holds_it_without_link_goals() -> None:
     scn = load_scenario(SCENARIO)
     pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}

@@ -127,8 +127,7 @@ class Scenario:
     def slot_hold_m(self) -> float:
         """How near its "roadmap" slot a UAV holds it (m): mpc.slot_hold_m, else the lattice step; 0: never.
 
-        Such a UAV flies to the slot without link goals, and a roadmap chain is admitted only once each
-        of its UAVs is this near its slot (its hops hold there by construction).
+        Such a UAV flies to the slot without link goals (its hops hold there by construction).
         """
         if self.reconfiguration.planner != "roadmap":
             return 0.0
