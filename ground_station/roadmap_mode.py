@@ -12,8 +12,9 @@ before break, slots on the bus, resuming after a restart); the plan comes from
   ``HOLD_ABOVE_M`` above terrain + clearance and under the ceiling, and no link: it holds position.
 - **Targets**: a moving target's hop set holds both where it is now (extrapolated from its reports)
   and where it will be ``lookahead_s`` on; only its column of losses is recomputed.
-- **Slots → UAVs**: a UAV keeps the candidate it flew to in the previous plan; the other slots go to
-  the free UAVs by a linear assignment on squared flight time at the speed limits (3)–(4).
+- **Slots → UAVs**: the UAVs of a target whose chains are unchanged keep their candidates; the other
+  slots go to the UAVs not kept by a linear assignment on squared flight time at the speed limits
+  (3)–(4) (a UAV already at a slot costs nothing there, so it keeps it unless a shift is faster).
 - **Repair**: a chain that lost a UAV stays the previous plan's chain (candidates, not UAVs), so the
   planner keeps it when its hops still hold and the lost UAV's candidate goes to a free UAV: one UAV
   flies to fill the gap instead of a new chain being flown from scratch.
@@ -157,7 +158,19 @@ class RoadmapMode(ChainMode):
             prev_plan = previous.plan
         plan = core.plan(hops, len(ids), prev_plan, redundancy=self.scn.reconfiguration.roadmap_redundancy)
         nodes = plan.relays
-        owner = {c: prev_owner[c] for c in nodes if c in prev_owner}
+        # a target whose chains are unchanged (and all held) keeps its UAVs; the slots of the others
+        # (a chain extended for a moving target, repaired, or new) go by assignment to every UAV not
+        # kept, so a chain grown by one relay shifts its UAVs one slot each rather than one UAV flying
+        # its whole length
+        old = previous.plan.chains if previous is not None else ()
+        same = [
+            c
+            for l, cs in enumerate(plan.chains)
+            if l < len(old) and cs == old[l] and all(v in prev_owner for ch in cs for v in ch)
+            for ch in cs
+            for c in ch
+        ]
+        owner = {c: prev_owner[c] for c in same}
         free = [u for u in ids if u not in owner.values()]
         todo = [c for c in nodes if c not in owner]
         if todo:

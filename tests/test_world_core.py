@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from uavrelay.limits import HopLimits, chain_hops, link_name
 from world.dynamics import DeepFade, Fading, TargetTrack
@@ -73,3 +74,32 @@ def test_metrics_first_served_and_outage() -> None:
     assert s["targets"][0]["served_fraction"] == 0.4
     assert abs(s["targets"][0]["served_fraction_since_first"] - 4 / 7) < 1e-12
     assert s["events"][0]["outage_s"] == [3.0]
+
+
+def test_straight_flight_counts_the_chain_that_first_served_the_target() -> None:
+    """first_served_t is held against the relays that served first, not those of the final topology."""
+    from system_util import ROOT
+
+    from uavrelay.messages import TopologyMsg
+    from uavrelay.runtime import build_world
+    from uavrelay.scenario import load_scenario
+    from world.sim import WorldSim
+
+    scn = load_scenario(ROOT / "scenarios" / "paper_scenario1.toml")
+    sim = WorldSim(scn, build_world(scn))
+    common = dict(t_s=0.0, k=0, reason="test", edges=[], target_of={}, objective=0.0, unserved=[], slots={})
+
+    def topo(version: int, uav: int) -> TopologyMsg:
+        return TopologyMsg(version=version, base_uavs=[uav], paths=[[0, [uav], 1.0]], uavs=[1, 2], **common)
+
+    start = {u: np.asarray(scn.uav(u).start_enu_m, dtype=np.float64) for u in (1, 2)}
+    sim.adopt_topology(topo(1, 1))
+    sim.uavs[1].pos = start[1] + np.array([600.0, 0.0, 0.0])
+    good = {link_name("base", "uav1"): 0.0, link_name("uav1", "target0"): 0.0}
+    sim.record(10, [1, 2], good)
+    sim.adopt_topology(topo(2, 2))
+    sim.uavs[1].pos = start[1] + np.array([6000.0, 0.0, 0.0])
+    sim.uavs[2].pos = start[2] + np.array([3000.0, 0.0, 0.0])
+    v1 = scn.to_uav_limits(1).v_max_mps
+    assert sim.straight_flight_s(0) == pytest.approx(600.0 / v1)
+    assert sim.straight_flight_s(1) is None  # target 1: never served, no path in the final topology

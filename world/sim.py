@@ -64,6 +64,9 @@ class WorldSim:
         self.uav_rows = {u.id: u for u in s.uavs}
         self.scheduled_lost = {e.uav: e.t_s for e in s.events if e.kind == "uav_lost"}
         self.drops_by_process: dict[str, int] = {}
+        self.first_chain: dict[
+            int, dict[int, np.ndarray]
+        ] = {}  # target → its first serving chain's UAVs there
         for u in s.uavs:
             self.uavs[u.id] = UavTruth(np.asarray(u.start_enu_m, dtype=np.float64), np.zeros(3))
 
@@ -148,6 +151,13 @@ class WorldSim:
         t_s = k * self.scn.clock.tick_s
         paths = self.topology.paths if self.topology is not None else []
         now = [served(paths, l, measured, self.limits, set(live)) for l in range(len(self.tracks))]
+        for l in [l for l, ok in enumerate(now) if ok and l not in self.first_chain]:
+            uavs = next(
+                [int(u) for u in e[1]]
+                for e in paths
+                if int(e[0]) == l and served([e], l, measured, self.limits, set(live))
+            )
+            self.first_chain[l] = {u: self.uavs[u].pos.copy() for u in uavs}
         self.metrics.record_service(t_s, now)
         pos = {u: self.uavs[u].pos for u in live}
         if pos:
@@ -192,17 +202,23 @@ class WorldSim:
         )
 
     def straight_flight_s(self, target: int) -> float | None:
-        """Time (s) at which the final relays of a target can first be in place: each UAV's start time plus
-        its straight flight at full speed from its start to its final position; the latest of them."""
-        if self.topology is None:
-            return None
-        uavs = {int(u) for entry in self.topology.paths if int(entry[0]) == target for u in entry[1]}
+        """Time (s) at which the relays that first served a target can first be where they served it: each
+        UAV's start time plus its straight flight at full speed from its start to that position; the latest.
+
+        A target never served: the same for the relays of the final topology's paths to it, at their final
+        positions (the chain a first service would have waited for).
+        """
+        where = self.first_chain.get(target)
+        if where is None:
+            if self.topology is None:
+                return None
+            uavs = {int(u) for entry in self.topology.paths if int(entry[0]) == target for u in entry[1]}
+            where = {u: self.uavs[u].pos for u in uavs if u in self.uavs}
         times = [
             self.uav_rows[u].start_t_s
-            + float(np.linalg.norm(self.uavs[u].pos - np.asarray(self.uav_rows[u].start_enu_m)))
+            + float(np.linalg.norm(p - np.asarray(self.uav_rows[u].start_enu_m)))
             / self.scn.to_uav_limits(u).v_max_mps
-            for u in uavs
-            if u in self.uavs
+            for u, p in where.items()
         ]
         return max(times) if times else None
 
