@@ -11,8 +11,8 @@ import pytest
 from system_util import ROOT
 
 from agents.__main__ import goals_from_topology
-from ground_station.roadmap_mode import RoadmapMode
-from ground_station.roadmap_plan import TargetHopSet
+from ground_station.roadmap_mode import RoadmapFleet, RoadmapMode
+from ground_station.roadmap_plan import RoadmapPlan, TargetHopSet
 from uavrelay.messages import Tick, TopologyMsg
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
@@ -164,3 +164,33 @@ def test_an_agent_near_its_roadmap_slot_holds_it_without_link_goals() -> None:
         g.kind for g in goals_from_topology(scn, 1, TopologyMsg(**common, slots={"1": far}, pending=[]), tick)
     }
     assert kinds == {"base", "target"}  # on its way it keeps its links
+
+
+def test_a_chain_grown_by_one_relay_shifts_its_uavs_one_slot_each(
+    mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Extended at the target's end, the chain takes the free UAV at the base's end, not at the far end."""
+    scn, rm, _ = mode
+    assert rm.core is not None and len(scn.uavs) >= 4
+    line = np.array([[1000.0 * i, 0.0, 800.0] for i in range(5)])
+    monkeypatch.setattr(rm.core, "points", line)
+    monkeypatch.setattr(rm, "hop_set", lambda l, now, ahead: TargetHopSet(np.zeros(0, np.int64), np.zeros(0)))
+    n_t = len(scn.targets)
+
+    def plan_of(chain: tuple[int, ...]) -> RoadmapPlan:
+        chains = tuple(((chain,) if l == 0 else ()) for l in range(n_t))
+        return RoadmapPlan(
+            chains, tuple(((1.0,) if l == 0 else ()) for l in range(n_t)), (3,) * n_t, tuple(range(n_t))
+        )
+
+    ids = [u.id for u in scn.uavs][:4]
+    owner = {0: ids[0], 1: ids[1], 2: ids[2]}
+    slots = {u: tuple(line[c]) for c, u in owner.items()}
+    chains_uav = tuple((((ids[0], ids[1], ids[2]),) if l == 0 else ()) for l in range(n_t))
+    before = RoadmapFleet(plan_of((0, 1, 2)), chains_uav, owner, slots)  # type: ignore[arg-type]
+    pos = {u: line[c] for c, u in owner.items()} | {ids[3]: np.array([-1000.0, 0.0, 800.0])}
+    monkeypatch.setattr(rm.core, "plan", lambda *a, **k: plan_of((0, 1, 2, 3)))
+    tg = [np.zeros(3)] * n_t
+    after = rm.plan_for(ids, pos, tg, tg, before)
+    assert after.owner[0] == ids[3]  # the free UAV joins at the base's end, 1 km away
+    assert [after.owner[c] for c in (1, 2, 3)] == ids[:3]  # the others move one slot on
