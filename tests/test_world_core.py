@@ -101,5 +101,5 @@ def test_straight_flight_counts_the_chain_that_first_served_the_target() -> None
     sim.uavs[1].pos = start[1] + np.array([6000.0, 0.0, 0.0])
     sim.uavs[2].pos = start[2] + np.array([3000.0, 0.0, 0.0])
     v1 = scn.to_uav_limits(1).v_max_mps
-    assert sim.straight_flight_s(0) == pytest.approx(600.0 / v1)
+    assert sim.straight_flight_s(0) == pytest.approx(600.0 / v1 + sim.service_latency_s())
     assert sim.straight_flight_s(1) is None  # target 1: never served, no path in the final topology

@@ -203,7 +203,8 @@ class WorldSim:
 
     def straight_flight_s(self, target: int) -> float | None:
         """Time (s) at which the relays that first served a target can first be where they served it: each
-        UAV's start time plus its straight flight at full speed from its start to that position; the latest.
+        UAV's start time plus its straight flight at full speed from its start to that position; the latest,
+        plus the service latency (``service_latency_s``).
 
         A target never served: the same for the relays of the final topology's paths to it, at their final
         positions (the chain a first service would have waited for).
@@ -220,7 +221,13 @@ class WorldSim:
             / self.scn.to_uav_limits(u).v_max_mps
             for u, p in where.items()
         ]
-        return max(times) if times else None
+        return max(times) + self.service_latency_s() if times else None
+
+    def service_latency_s(self) -> float:
+        """The least time from a chain in place to its service: a tick for the topology to be in force,
+        and the route admission's good ticks ("chains", "roadmap" planners)."""
+        rc, tick_s = self.scn.reconfiguration, self.scn.clock.tick_s
+        return tick_s * (1 + (rc.admit_ticks if rc.planner in ("chains", "roadmap") else 0))
 
     def summary(self, mode: str, wall_s: float, dropped: int, duration_s: float) -> dict[str, Any]:
         """summary.json content."""
