@@ -25,6 +25,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """The diagnose command's flags."""
     p.add_argument("run_dir", type=Path, help="run directory (trajectories.csv, losses.csv, summary.json)")
     p.add_argument("--scenario", type=Path, default=None, help="its scenario (default DIR/scenario.toml)")
+    p.add_argument(
+        "--timeline",
+        type=float,
+        default=None,
+        metavar="STEP_S",
+        help="instead: every STEP_S, each target's planned chains, hop excess (dB), UAVs' distance to slot",
+    )
 
 
 def diagnose(run_dir: Path, scenario: Path | None = None) -> dict[str, Any]:
@@ -67,6 +74,13 @@ def diagnose(run_dir: Path, scenario: Path | None = None) -> dict[str, Any]:
 def main(args: argparse.Namespace) -> int:
     """Print the diagnosis as JSON; returns 0, or 2 with a one-line error for a bad scenario or run."""
     try:
+        if args.timeline is not None:
+            from uavrelay.scenario import load_scenario
+            from uavrelay.tools.chain_timeline import timeline
+
+            scn = load_scenario(args.scenario or args.run_dir / "scenario.toml")
+            print("\n".join(timeline(args.run_dir, scn, args.timeline)))
+            return 0
         report = diagnose(args.run_dir, args.scenario)
     except (OSError, ValueError, KeyError) as exc:  # ScenarioError is a ValueError
         print(f"uavrelay diagnose: error: {exc}", file=sys.stderr)
