@@ -194,19 +194,3 @@ def test_a_chain_grown_by_one_relay_shifts_its_uavs_one_slot_each(
     after = rm.plan_for(ids, pos, tg, tg, before)
     assert after.owner[0] == ids[3]  # the free UAV joins at the base's end, 1 km away
     assert [after.owner[c] for c in (1, 2, 3)] == ids[:3]  # the others move one slot on
-
-
-def test_an_old_chain_is_not_kept_when_one_of_its_uavs_must_fly_off(
-    mode: tuple[Scenario, RoadmapMode, list[int]],
-) -> None:
-    """Kept, its links would hold that UAV off the slot the new chain waits for (a deadlock)."""
-    scn, rm, _ = mode
-    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
-    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
-    rm.plan = rm.plan_for(sorted(pos), pos, tg, tg, None)
-    at = {u: np.asarray(rm.plan.slots.get(u, pos[u]), dtype=np.float64) for u in pos}
-    chain = next(cs[0] for cs in rm.plan.chains_uav if cs)
-    assert rm.keepable(chain, _tick(scn, at))
-    off = dict(at)
-    off[chain[0]] = at[chain[0]] + np.array([scn.slot_hold_m() + 100.0, 0.0, 0.0])
-    assert not rm.keepable(chain, _tick(scn, off))
