@@ -201,8 +201,6 @@ class ChainMode:
                 mine = [tuple(c) for c in planned[l]]
                 olds = [p.uavs for p in current.paths[l] if set(p.uavs) <= live and p.uavs not in mine]
                 for ch in olds:
-                    if not self.keepable(ch, tick):
-                        continue
                     trial = [list(c) for c in planned]
                     trial[l] = [*trial[l], ch]
                     try:
@@ -212,10 +210,6 @@ class ChainMode:
                     if topo.paths[l][-1].flow > tol:
                         self.old.setdefault(l, []).append(ch)
         return self._publish(table, planned, current)
-
-    def keepable(self, chain: tuple[int, ...], tick: Tick) -> bool:
-        """True if an old chain may be kept next to the planned ones (here: always)."""
-        return True
 
     def _publish(self, table: LossTable, planned: Chains, current: Topology | None) -> Topology:
         """The topology of the planned and old chains (flows with the measured losses); admission told."""

@@ -198,33 +198,10 @@ class RoadmapMode(ChainMode):
             f", planned {planned}"
         )
 
-    def keepable(self, chain: tuple[int, ...], tick: Tick) -> bool:
-        """True unless a UAV of the old chain has a slot farther than ``Scenario.slot_hold_m`` away.
-
-        Such a UAV must leave, so the old chain cannot be kept until the new ones hold; kept, its links
-        would hold the UAV where it is (it keeps links off its slot) while the plan waits for it there.
-        """
-        hold_m = self.scn.slot_hold_m()
-        slots = self.slots() or {}
-        if hold_m <= 0:
-            return True
-        where = {u: tick.states.get(str(u)) for u in chain}
-        far = [
-            u
-            for u, st in where.items()
-            if u in slots and st is not None and _dist_m(st["pos"], slots[u]) > hold_m
-        ]
-        return not far
-
     def _planned(self) -> list[list[tuple[int, ...]]]:
         """The plan's chains per target (primary first; none for an unserved target)."""
         assert self.plan is not None
         return [list(cs) for cs in self.plan.chains_uav]
-
-
-def _dist_m(p: object, slot: Slot) -> float:
-    """Distance (m) from a position (3,) to a slot."""
-    return float(np.linalg.norm(np.asarray(p, dtype=np.float64) - np.asarray(slot)))
 
 
 def _slot(p: np.ndarray) -> Slot:
