@@ -11,7 +11,8 @@ import pytest
 from system_util import ROOT
 
 from agents.__main__ import goals_from_topology
-from ground_station.roadmap_mode import RoadmapMode
+from ground_station.roadmap_mode import RoadmapFleet, RoadmapMode
+from ground_station.roadmap_plan import RoadmapPlan, TargetHopSet
 from uavrelay.messages import Tick, TopologyMsg
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
@@ -112,3 +113,84 @@ def test_an_agent_with_a_slot_and_no_path_flies_to_it_alone(tmp_path: Path) -> N
     assert goals_from_topology(scn, 1, held, tick) == []  # no standby goal: the slot alone
     bare = TopologyMsg(**common, slots={})
     assert goals_from_topology(scn, 1, bare, tick)  # without a slot it stands by as before
+
+
+def test_a_chain_that_lost_a_uav_is_repaired_in_place(mode: tuple[Scenario, RoadmapMode, list[int]]) -> None:
+    """The lost UAV's candidate goes to a free UAV; the chain and the other UAVs' slots stay."""
+    scn, rm, _ = mode
+    assert rm.core is not None
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
+    ids = sorted(pos)
+    widest = rm.plan_for(ids, pos, tg, tg, None)
+    l = max(range(len(tg)), key=lambda j: len(widest.plan.chains[j][0]) if widest.plan.chains[j] else 0)
+    assert len(widest.plan.chains[l][0]) >= 2
+    orig = rm.hop_set
+    full = orig(l, tg[l], tg[l])
+    end = widest.plan.chains[l][0][-1]
+
+    def without_end(j: int, now: np.ndarray, ahead: np.ndarray) -> TargetHopSet:
+        got = orig(j, now, ahead)
+        return TargetHopSet(got.idx[got.idx != end], got.margin_db[got.idx != end]) if j == l else got
+
+    rm.hop_set = without_end  # type: ignore[method-assign]
+    try:
+        other = rm.plan_for(ids, pos, tg, tg, None)  # a valid chain that is not the widest
+    finally:
+        rm.hop_set = orig  # type: ignore[method-assign]
+    chain = other.plan.chains[l][0]
+    assert chain != widest.plan.chains[l][0] and chain[-1] in set(full.idx.tolist())
+    at = {u: np.asarray(s, dtype=np.float64) for u, s in other.slots.items()}
+    placed = {u: at.get(u, p) for u, p in pos.items()}
+    lost = other.owner[chain[0]]
+    live = [u for u in ids if u != lost]
+    again = rm.plan_for(live, {u: placed[u] for u in live}, tg, tg, other)
+    assert again.plan.chains[l][0] == chain  # repaired, not planned anew
+    for c in chain[1:]:
+        assert again.owner[c] == other.owner[c]  # the others hold their slots
+    assert again.owner[chain[0]] in live
+
+
+def test_an_agent_near_its_roadmap_slot_holds_it_without_link_goals() -> None:
+    scn = load_scenario(SCENARIO)
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tick = _tick(scn, pos)
+    common: dict[str, Any] = dict(version=1, t_s=0.0, k=0, reason="plan", base_uavs=[1], edges=[])
+    common |= dict(target_of={"1": 0}, paths=[[0, [1], 1.0]], objective=0.0, unserved=[1], uavs=sorted(pos))
+    near = (pos[1] + np.array([scn.slot_hold_m() - 20.0, 0.0, 0.0])).tolist()
+    far = (pos[1] + np.array([scn.slot_hold_m() + 20.0, 0.0, 0.0])).tolist()
+    assert goals_from_topology(scn, 1, TopologyMsg(**common, slots={"1": near}, pending=[]), tick) == []
+    kinds = {
+        g.kind for g in goals_from_topology(scn, 1, TopologyMsg(**common, slots={"1": far}, pending=[]), tick)
+    }
+    assert kinds == {"base", "target"}  # on its way it keeps its links
+
+
+def test_a_chain_grown_by_one_relay_shifts_its_uavs_one_slot_each(
+    mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Extended at the target's end, the chain takes the free UAV at the base's end, not at the far end."""
+    scn, rm, _ = mode
+    assert rm.core is not None and len(scn.uavs) >= 4
+    line = np.array([[1000.0 * i, 0.0, 800.0] for i in range(5)])
+    monkeypatch.setattr(rm.core, "points", line)
+    monkeypatch.setattr(rm, "hop_set", lambda l, now, ahead: TargetHopSet(np.zeros(0, np.int64), np.zeros(0)))
+    n_t = len(scn.targets)
+
+    def plan_of(chain: tuple[int, ...]) -> RoadmapPlan:
+        chains = tuple(((chain,) if l == 0 else ()) for l in range(n_t))
+        return RoadmapPlan(
+            chains, tuple(((1.0,) if l == 0 else ()) for l in range(n_t)), (3,) * n_t, tuple(range(n_t))
+        )
+
+    ids = [u.id for u in scn.uavs][:4]
+    owner = {0: ids[0], 1: ids[1], 2: ids[2]}
+    slots = {u: tuple(line[c]) for c, u in owner.items()}
+    chains_uav = tuple((((ids[0], ids[1], ids[2]),) if l == 0 else ()) for l in range(n_t))
+    before = RoadmapFleet(plan_of((0, 1, 2)), chains_uav, owner, slots)  # type: ignore[arg-type]
+    pos = {u: line[c] for c, u in owner.items()} | {ids[3]: np.array([-1000.0, 0.0, 800.0])}
+    monkeypatch.setattr(rm.core, "plan", lambda *a, **k: plan_of((0, 1, 2, 3)))
+    tg = [np.zeros(3)] * n_t
+    after = rm.plan_for(ids, pos, tg, tg, before)
+    assert after.owner[0] == ids[3]  # the free UAV joins at the base's end, 1 km away
+    assert [after.owner[c] for c in (1, 2, 3)] == ids[:3]  # the others move one slot on
