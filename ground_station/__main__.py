@@ -56,9 +56,15 @@ def main(argv: list[str] | None = None) -> int:
     lock = threading.Lock()
 
     def on_alive(key: str, alive: bool) -> None:
+        """A token gone is a loss seen before the world's tick names it, unless this station's own router
+        went (every token goes at once: the world holds the UAVs, world/presence.py); one back is not."""
         uav = keys.uav_of(key)
-        if uav is not None and not alive:
-            with lock:
+        if uav is None:
+            return
+        with lock:
+            if alive:
+                gone.discard(uav)
+            elif bus.connected():
                 gone.add(uav)
 
     bus.subscribe(keys.tick(cfg.run), Tick, lambda t, _k: ticks.put(t))

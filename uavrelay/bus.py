@@ -21,6 +21,8 @@ import zenoh
 from uavrelay.messages import DropCounter, Message, MessageError, decode
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+RETRY_MS = 500  # the longest wait between two attempts to reach the router again
+RETRY = {"period_init_ms": 100, "period_max_ms": RETRY_MS, "period_increase_factor": 2.0}
 log = logging.getLogger("uavrelay.bus")
 M = TypeVar("M", bound=Message)
 
@@ -62,6 +64,9 @@ def _config(
         c.insert_json5("listen/endpoints", json.dumps(listen))
     if connect:
         c.insert_json5("connect/endpoints", json.dumps(connect))
+        # a client whose router went (restarted, or this host cut off) retries every RETRY_MS at most:
+        # Zenoh's default backs off to 4 s, longer than the outages the system must ride out
+        c.insert_json5("connect/retry", json.dumps(RETRY))
     c.insert_json5("scouting/multicast/enabled", "false")
     c.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
     c.insert_json5("transport/link/tx/keep_alive", "4")
@@ -146,6 +151,11 @@ class Bus:
                 log.exception("queryable %s failed", key)
 
         self._keep.append(self.session.declare_queryable(key, on_query))
+
+    def connected(self) -> bool:
+        """True while this session has a link to a router or a peer (False while the router is gone)."""
+        info = self.session.info
+        return bool(info.routers_zid()) or bool(info.peers_zid())
 
     def close(self) -> None:
         """Undeclare everything and close the session."""

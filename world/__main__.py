@@ -32,6 +32,7 @@ from uavrelay.runtime import (
     setup_logging,
     stop_on_signals,
 )
+from world.presence import BusLink
 from world.sim import WorldSim
 
 TOPOLOGY_WAIT_S = 2.0  # how long a tick waits for the acknowledged topology's message
@@ -63,6 +64,9 @@ class WorldShell:
         self.recorder_alive = False
         self.gs_drops = 0
         self.gs_version = 0  # the topology version of the ground station's last acknowledgement
+        self.link = BusLink()  # the world's own link to the router (world/presence.py)
+        self.t_now = 0.0  # sim time of the tick being made
+        self.closed_k = -1  # the newest tick whose reports were taken: later ones for it are late
         run = self.cfg.run
         self.bus.subscribe(keys.states(run), UavReport, self._on_report)
         self.bus.subscribe(keys.gs_ack(run), GsAck, self._on_ack)
@@ -85,6 +89,9 @@ class WorldShell:
     # --- bus callbacks (Zenoh threads) ---
     def _on_report(self, rep: UavReport, _key: str) -> None:
         with self.cv:
+            if rep.k <= self.closed_k:  # its tick is over (a slow or lossy link): counted, not applied
+                self.sim.metrics.late_reports += 1
+                return
             self.reports.setdefault(rep.k, {})[rep.uav] = rep
             self.cv.notify_all()
 
@@ -131,6 +138,8 @@ class WorldShell:
             (self.alive.add if alive else self.alive.discard)(uav)
             if alive:
                 self.seen.add(uav)
+            elif not self.bus.connected():  # every token goes with the world's router: not a loss
+                self.link.observe(False, self.t_now, time.time())
             self.cv.notify_all()
 
     def _on_gs_alive(self, _key: str, alive: bool) -> None:
@@ -184,10 +193,37 @@ class WorldShell:
             self.events_wall.append(wall)
         self.bus.publish(keys.event(self.cfg.run), Event(kind=kind, t_s=t_s, uav=uav))
 
+    def _bus_link(self, t_s: float) -> bool:
+        """Note the world's link to the router at tick time; True while losses are held (presence.py)."""
+        now = time.time()
+        with self.cv:
+            self.t_now = t_s
+            back = self.link.observe(self.bus.connected(), t_s, now)
+            holding = self.link.holding(now)
+        if back is not None:
+            self.log.warning(
+                "no router from t=%.0f s to t=%.0f s (%.1f s wall)", back["t"], t_s, back["wall_s"]
+            )
+            detail = f"the world had no router from t={back['t']:.0f} s ({back['wall_s']:.1f} s wall)"
+            self.bus.publish(keys.event(self.cfg.run), Event(kind="bus_outage", t_s=t_s, detail=detail))
+        return holding
+
     def live_at(self, k: int) -> list[int]:
-        """Who flies in tick k: candidates with a live token (in lockstep, waiting for new ones)."""
+        """Who flies in tick k: candidates with a live token (in lockstep, waiting for new ones).
+
+        A UAV lost without a schedule whose token is back re-enters as a join (unscheduled); while the
+        world's own link to the router is down or just back, no UAV is declared lost (presence.py).
+        """
         t_s = k * self.scn.clock.tick_s
         sim = self.sim
+        holding = self._bus_link(t_s)
+        with self.cv:
+            back = [u for u in sorted(sim.lost) if u in self.alive and u not in self.exited]
+        for u in back:
+            if sim.may_return(u, t_s):
+                self.log.info("UAV %d is back at t=%.0f s: a join", u, t_s)
+                sim.rejoin(u)
+                self._new_event("uav_joins", u, t_s, scheduled=False)
         for u in list(sim.uavs):
             sched = sim.scheduled_lost.get(u)
             if sched is not None and sched <= t_s + 1e-9 and u not in sim.lost:
@@ -203,10 +239,12 @@ class WorldShell:
             # gone without a schedule: killed or frozen; or it never came (lockstep waited for it)
             waited = self.mode == "lockstep" and not self.stop.is_set()
             never = u not in sim.joined and (u in gone or (waited and u not in alive))
+            if holding and u in sim.joined:  # the world cannot hear anyone: not judged now
+                continue
             if never or (u in sim.joined and u not in alive):
                 sim.mark_lost(u, t_s)
                 self._new_event("uav_lost", u, t_s, scheduled=False)
-        live = [u for u in sim.candidates(t_s) if u in alive]
+        live = [u for u in sim.candidates(t_s) if u in alive or (holding and u in sim.joined)]
         for u in live:
             if u not in sim.joined:
                 sim.joined.add(u)
@@ -273,6 +311,7 @@ class WorldShell:
                 self.stop.wait(max(0.0, next_wall - time.monotonic()))
             with self.cv:
                 got = self.reports.pop(k, {})
+                self.closed_k = k
             self.sim.metrics.missed_reports += len(set(live) - set(got))
             for rep in got.values():
                 self.sim.apply(rep)
@@ -286,6 +325,7 @@ class WorldShell:
         duration = k * ts if self.stop.is_set() else self.duration
         summary = self.sim.summary(self.mode, wall, self.bus.drops.total + self.gs_drops, duration)
         summary["events_wall_clock"] = self.events_wall
+        summary["bus_outages"] = self.link.outages  # the world's own link to the router down, then back
         if self.out is not None:
             write_json(self.out / "summary.json", summary)
             write_csv(

@@ -45,6 +45,7 @@ class RunMetrics:
     slack_max: dict[str, float] = field(default_factory=dict)
     slack_ticks_nonzero: int = 0
     missed_reports: int = 0
+    late_reports: int = 0  # reports that came after their tick was closed (realtime), not applied
     command_breaches: dict[int, int] = field(default_factory=dict)  # uav → commands held to its limits
     report_offset_m: float = 0.0  # largest gap between a UAV's reported position and the world's
 
@@ -140,4 +141,5 @@ class RunMetrics:
             "fallbacks": self.fallbacks,
             "slacks": {"max_by_kind": self.slack_max, "uav_ticks_with_slack": self.slack_ticks_nonzero},
             "missed_reports": self.missed_reports,
+            "late_reports": self.late_reports,
         }

@@ -86,6 +86,20 @@ class WorldSim:
         """The UAV is gone from t_s on."""
         self.lost.setdefault(uav, t_s)
 
+    def may_return(self, uav: int, t_s: float) -> bool:
+        """True if a lost UAV may re-enter at t_s: it was lost without a schedule, and no scheduled loss
+        of it has come by t_s (the scenario's loss of communication is final)."""
+        sched = self.scheduled_lost.get(uav)
+        return uav in self.lost and self.started(uav, t_s) and (sched is None or sched > t_s + 1e-9)
+
+    def rejoin(self, uav: int) -> None:
+        """A lost UAV is back: it re-enters where the world last had it, hovering. The world integrates
+        only the commands it receives, so a UAV it could not hear has not moved; its velocity is zeroed
+        so that its first command is judged from a hover (a rotary-wing UAV out of contact holds)."""
+        self.lost.pop(uav, None)
+        self.joined.add(uav)
+        self.uavs[uav].vel = np.zeros(3)
+
     def targets_reported(self, t_s: float) -> list[list[float]]:
         """Targets' positions as the system knows them at t_s."""
         return [tr.reported_pos(t_s).tolist() for tr in self.tracks]
