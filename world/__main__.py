@@ -66,6 +66,7 @@ class WorldShell:
         self.gs_version = 0  # the topology version of the ground station's last acknowledgement
         self.link = BusLink()  # the world's own link to the router (world/presence.py)
         self.t_now = 0.0  # sim time of the tick being made
+        self.outages_told = 0  # bus outages already published as events
         self.closed_k = -1  # the newest tick whose reports were taken: later ones for it are late
         run = self.cfg.run
         self.bus.subscribe(keys.states(run), UavReport, self._on_report)
@@ -138,8 +139,9 @@ class WorldShell:
             (self.alive.add if alive else self.alive.discard)(uav)
             if alive:
                 self.seen.add(uav)
-            elif not self.bus.connected():  # every token goes with the world's router: not a loss
-                self.link.observe(False, self.t_now, time.time())
+            # every token goes with the world's own router (not a loss); the first back marks its return
+            if not alive or self.link.down_since is not None:
+                self.link.observe(self.bus.connected(), self.t_now, time.time())
             self.cv.notify_all()
 
     def _on_gs_alive(self, _key: str, alive: bool) -> None:
@@ -198,8 +200,10 @@ class WorldShell:
         now = time.time()
         with self.cv:
             self.t_now = t_s
-            back = self.link.observe(self.bus.connected(), t_s, now)
+            self.link.observe(self.bus.connected(), t_s, now)
             holding = self.link.holding(now)
+            back = self.link.outages[-1] if len(self.link.outages) > self.outages_told else None
+            self.outages_told = len(self.link.outages)
         if back is not None:
             self.log.warning(
                 "no router from t=%.0f s to t=%.0f s (%.1f s wall)", back["t"], t_s, back["wall_s"]

@@ -1,0 +1,296 @@
+"""Helpers of the compose fault tests: a compose project with an override file, log waits with deadlines,
+network impairments (iptables in a container's network namespace, a delaying TCP proxy on the host).
+
+The image is ``UAVRELAY_IMAGE`` (default uavrelay:latest). Every wait has a deadline and fails loudly.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import os
+import selectors
+import socket
+import subprocess
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+from test_compose import ROOT, compose_command
+
+IMAGE = os.environ.get("UAVRELAY_IMAGE", "uavrelay:latest")
+SCENARIO = "/scenarios/paper_scenario1.toml"
+
+
+def need_image() -> list[str]:
+    """The compose command, once docker answers and the image exists (else skip, or fail under CI)."""
+    cmd = compose_command()
+    if subprocess.run(["docker", "image", "inspect", IMAGE], capture_output=True).returncode != 0:
+        pytest.fail(f"no image {IMAGE}: build it with `make image` (make test-compose does)")
+    return cmd
+
+
+def docker(*args: str, timeout_s: float = 60.0, check: bool = True) -> str:
+    """Run a docker command; its stdout (a failure shows stderr)."""
+    p = subprocess.run(["docker", *args], capture_output=True, text=True, timeout=timeout_s)
+    if check and p.returncode != 0:
+        raise AssertionError(f"docker {' '.join(args)} failed ({p.returncode}): {p.stderr}")
+    return p.stdout
+
+
+def bus_flags(run: str, endpoint: str = "tcp/router:7447") -> list[str]:
+    """The transport flags every service's command takes (as compose.py writes them)."""
+    return ["--connect", endpoint, "--run", run]
+
+
+def world_command(run: str, speed: float, duration_s: float) -> list[str]:
+    """The world's command of the committed file with a duration of the test's."""
+    return [
+        "python", "-m", "world", "--scenario", SCENARIO, *bus_flags(run), "--out", f"/runs/{run}",
+        "--mode", "realtime", "--speed", str(speed), "--wait-recorder", "--duration", str(duration_s),
+    ]  # fmt: skip
+
+
+def agent_command(run: str, uav: int, *extra: str, endpoint: str = "tcp/router:7447") -> list[str]:
+    """An agent's command of the committed file, with extra flags."""
+    return [
+        "python",
+        "-m",
+        "agents",
+        "--scenario",
+        SCENARIO,
+        *bus_flags(run, endpoint),
+        "--uav",
+        str(uav),
+        *extra,
+    ]
+
+
+class Project:
+    """One compose project (a unique name): the committed docker-compose.yml plus an override file."""
+
+    def __init__(self, name: str, runs: Path, run: str, speed: float, services: dict[str, Any]) -> None:
+        self.override = runs / f"{name}.override.yml"
+        self.override.write_text(json.dumps({"services": services}, indent=1))  # JSON is YAML
+        self.base = [
+            *need_image(),
+            "-p",
+            name,
+            "-f",
+            str(ROOT / "docker-compose.yml"),
+            "-f",
+            str(self.override),
+        ]
+        self.env = {
+            **os.environ,
+            "UAVRELAY_RUNS": str(runs),
+            "UAVRELAY_RUN": run,
+            "UAVRELAY_SPEED": str(speed),
+            "UAVRELAY_IMAGE": IMAGE,
+        }
+        self.out = runs / run
+        self.ids: dict[str, str] = {}
+
+    def run(self, *args: str, timeout_s: float = 180.0, check: bool = True) -> str:
+        """Run a compose command; its output, or a failure that shows it."""
+        p = subprocess.run(
+            [*self.base, *args], env=self.env, cwd=ROOT, capture_output=True, text=True, timeout=timeout_s
+        )
+        if check and p.returncode != 0:
+            raise AssertionError(f"{' '.join(args)} failed ({p.returncode}):\n{p.stdout}\n{p.stderr}")
+        return p.stdout + p.stderr
+
+    def up(self) -> None:
+        """`up -d` and the container id of every service."""
+        self.run("up", "-d")
+        for name in self.run("config", "--services").split():
+            cid = self.run("ps", "-a", "-q", name).strip()
+            assert cid, f"no container for service {name}"
+            self.ids[name] = cid
+
+    def state(self, name: str) -> dict[str, Any]:
+        """docker's State of a service's container."""
+        return dict(json.loads(docker("inspect", "-f", "{{json .State}}", self.ids[name])))
+
+    def network(self) -> str:
+        """The project's network (the one the router is on)."""
+        nets = json.loads(docker("inspect", "-f", "{{json .NetworkSettings.Networks}}", self.ids["router"]))
+        (name,) = nets
+        return str(name)
+
+    def ip(self, name: str) -> str:
+        """A service's address on the project's network."""
+        fmt = "{{range .NetworkSettings.Networks}}{{.IPAddress}}{{end}}"
+        return docker("inspect", "-f", fmt, self.ids[name]).strip()
+
+    def pid(self, name: str) -> int:
+        """The host PID of a service's container (its network namespace)."""
+        return int(docker("inspect", "-f", "{{.State.Pid}}", self.ids[name]).strip())
+
+    def wait_log(self, name: str, text: str, timeout_s: float, since: float | None = None) -> str:
+        """Follow a service's output (from Unix time `since`, else the start) until a line holds text;
+        fail if the deadline passes or the output ends first. Returns the line."""
+        args = ["docker", "logs", "-f", *(["--since", f"{since:.3f}"] if since else []), self.ids[name]]
+        p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        assert p.stdout is not None
+        seen: list[str] = []
+        deadline = time.monotonic() + timeout_s
+        try:
+            with selectors.DefaultSelector() as sel:
+                sel.register(p.stdout, selectors.EVENT_READ)
+                while True:
+                    left = deadline - time.monotonic()
+                    if left <= 0 or not sel.select(timeout=left):
+                        tail = "".join(seen[-20:])
+                        raise AssertionError(
+                            f"{name}: timed out after {timeout_s:.0f} s waiting for {text!r}:\n{tail}"
+                        )
+                    line = p.stdout.readline()
+                    if not line:
+                        raise AssertionError(f"{name}: output ended before {text!r}:\n{''.join(seen[-40:])}")
+                    seen.append(line)
+                    if text in line:
+                        return line
+        finally:
+            p.kill()
+            p.wait()
+
+    def wait_all(self, timeout_s: float) -> dict[str, int]:
+        """Wait until every container has stopped; their exit codes."""
+        names = sorted(self.ids)
+        try:
+            docker("wait", *(self.ids[n] for n in names), timeout_s=timeout_s)
+        except subprocess.TimeoutExpired:
+            running = [n for n in names if self.state(n)["Running"]]
+            raise AssertionError(f"containers still running: {running}") from None
+        return {n: int(self.state(n)["ExitCode"]) for n in names}
+
+    def down(self) -> None:
+        """Keep the services' output in the run folder, then take the project down."""
+        logs = self.run("logs", "--no-color", check=False, timeout_s=120.0)
+        if self.out.is_dir():
+            (self.out / "compose.log").write_text(logs)
+        self.run("down", "-v", "--remove-orphans", check=False, timeout_s=180.0)
+
+
+def drop_packets(pid: int, probability: float) -> None:
+    """Drop packets at random, both ways, in the network namespace of a process (iptables from the host)."""
+    for chain in ("INPUT", "OUTPUT"):
+        rule = ["-m", "statistic", "--mode", "random", "--probability", str(probability), "-j", "DROP"]
+        subprocess.run(
+            ["nsenter", "-t", str(pid), "-n", "iptables", "-A", chain, *rule], check=True, timeout=30
+        )
+
+
+def dropped_packets(pid: int) -> dict[str, int]:
+    """Packets the drop rules of drop_packets have dropped so far, by chain."""
+    out: dict[str, int] = {}
+    for chain in ("INPUT", "OUTPUT"):
+        text = subprocess.run(
+            ["nsenter", "-t", str(pid), "-n", "iptables", "-L", chain, "-v", "-n", "-x"],
+            capture_output=True, text=True, check=True, timeout=30,
+        ).stdout  # fmt: skip
+        out[chain] = sum(int(line.split()[0]) for line in text.splitlines() if "statistic" in line)
+    return out
+
+
+class DelayProxy:
+    """A TCP proxy on the host that holds every chunk `delay_s` in each direction, in order.
+
+    It listens on all addresses (containers reach it through the host's gateway address) and connects
+    each client to target() (looked up per connection: a restarted router may move). It counts the
+    connections and records the longest silence of its clients (the gaps the lossy link made)."""
+
+    def __init__(self, target: Callable[[], tuple[str, int]], delay_s: float) -> None:
+        self.target, self.delay_s = target, delay_s
+        self.connections = 0
+        self.max_gap_s = 0.0  # the longest time between two chunks from a client, over its connection
+        self.loop = asyncio.new_event_loop()
+        self.sock = socket.create_server(("0.0.0.0", 0))
+        self.port = int(self.sock.getsockname()[1])
+        self.thread = threading.Thread(target=self._serve, daemon=True, name="delay proxy")
+        self.thread.start()
+
+    def _serve(self) -> None:
+        asyncio.set_event_loop(self.loop)
+        server = self.loop.run_until_complete(asyncio.start_server(self._client, sock=self.sock))
+        self.loop.run_forever()
+        server.close()
+
+    async def _pipe(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter, client: bool) -> None:
+        queue: asyncio.Queue[tuple[float, bytes]] = asyncio.Queue()
+
+        async def send() -> None:
+            while True:
+                due, data = await queue.get()
+                if not data:
+                    break
+                await asyncio.sleep(max(0.0, due - time.monotonic()))
+                writer.write(data)
+                await writer.drain()
+            writer.close()
+
+        sender = asyncio.ensure_future(send())
+        last = time.monotonic()
+        try:
+            while data := await reader.read(65536):
+                now = time.monotonic()
+                if client:
+                    self.max_gap_s = max(self.max_gap_s, now - last)
+                last = now
+                queue.put_nowait((now + self.delay_s, data))
+        except OSError:
+            pass
+        queue.put_nowait((0.0, b""))
+        await sender
+
+    async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
+        self.connections += 1
+        try:
+            host, port = self.target()
+            up_reader, up_writer = await asyncio.open_connection(host, port)
+        except OSError:
+            writer.close()
+            return
+        await asyncio.gather(
+            self._pipe(reader, up_writer, True), self._pipe(up_reader, writer, False), return_exceptions=True
+        )
+
+    def close(self) -> None:
+        """Stop serving."""
+        self.loop.call_soon_threadsafe(self.loop.stop)
+        self.thread.join(timeout=10)
+
+
+def round_trip_s(endpoint: str, n: int = 10) -> float:
+    """The median time of a put to come back to this process's own subscriber through endpoint's router."""
+    from uavrelay.bus import Bus, BusConfig
+
+    bus = Bus(BusConfig(endpoint=endpoint))
+    got = threading.Event()
+    sub = bus.session.declare_subscriber("uavrelay/probe/rtt", lambda _s: got.set())
+    times = []
+    try:
+        deadline = time.monotonic() + 10.0
+        while not got.is_set():  # until the subscription's declaration has reached the router
+            assert time.monotonic() < deadline, "no echo through the proxy"
+            bus.session.put("uavrelay/probe/rtt", b"x")
+            got.wait(0.2)
+        for _ in range(n):
+            got.clear()
+            t0 = time.monotonic()
+            bus.session.put("uavrelay/probe/rtt", b"x")
+            assert got.wait(10.0), "no echo through the proxy"
+            times.append(time.monotonic() - t0)
+    finally:
+        sub.undeclare()
+        bus.close()
+    return sorted(times)[len(times) // 2]
+
+
+def events(summary: dict[str, Any], kind: str, uav: int) -> list[dict[str, Any]]:
+    """The summary's events of a kind for a UAV."""
+    return [e for e in summary["events"] if e["kind"] == kind and e["uav"] == uav]

@@ -1,0 +1,198 @@
+"""Network faults under docker compose (issue 17): what the system does when links fail, from the host.
+
+Run by `make test-compose` (marker ``compose``), image ``UAVRELAY_IMAGE`` (default uavrelay:latest). Two
+short realtime runs of paper scenario 1, each its own compose project, always taken down:
+
+- one run, three faults in turn: an agent's container cut off the network for 10 s and put back (lost
+  within its lease, then a join with a role again, no restart); the ground station's container killed
+  and started again (it carries on from the bus); the router's container killed and started again
+  (every client comes back by itself, no UAV is declared lost, the outage is in the summary and the
+  recording). The world is ended by a SIGTERM once the test has seen all three.
+- one run with one agent on a lossy, slow link: 10 % of its packets dropped both ways (iptables in its
+  network namespace, from the host) and 50 ms added each way (a delaying proxy between it and the
+  router). It is not declared lost; its late and missed reports are counted; no hard limit is broken.
+
+Every wait is on a log line or a container's end, with a deadline; the only fixed wait is the fault's
+own duration (the 10 s the agent is cut off).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+import pytest
+from compose_util import (
+    DelayProxy,
+    Project,
+    agent_command,
+    docker,
+    drop_packets,
+    dropped_packets,
+    events,
+    round_trip_s,
+    world_command,
+)
+from test_recording import sim_times
+
+from world.presence import GRACE_S
+
+pytestmark = pytest.mark.compose
+
+START_S = 300.0  # wall seconds for the first ticks: images start, the planner warms up (2 loaded cores)
+CUT_UAV = 3  # the agent cut off the network
+CUT_S = 10.0  # wall seconds it stays cut off
+LEASE_S = 1.0  # the default transport lease (uavrelay.bus)
+TICK_WALL_S = 0.2  # one tick at ×5
+
+
+def rows_of(run_dir: Path, uav: int) -> list[dict[str, float]]:
+    """trajectories.csv rows of one UAV."""
+    with (run_dir / "trajectories.csv").open() as fh:
+        return [
+            {k: float(v) for k, v in r.items()} for r in csv.DictReader(fh) if int(float(r["uav"])) == uav
+        ]
+
+
+def test_cut_off_agent_restarted_ground_station_and_router(tmp_path: Path) -> None:
+    speed = 5.0
+    run = f"faults-{os.getpid()}"
+    services = {"world": {"command": world_command(run, speed, 3600.0)}}  # ended by the test (SIGTERM)
+    p = Project(f"uavrelay-faults-{os.getpid()}", tmp_path, run, speed, services)
+    try:
+        p.up()
+        p.wait_log("world", "t=0 s ", START_S)
+        p.wait_log("world", "t=30 s ", 60.0)
+        # 1. cut off: lost within its lease, back as a join with a role, the same process
+        net = p.network()
+        pid = p.state(f"uav-{CUT_UAV}")["Pid"]
+        t_cut = time.time()
+        docker("network", "disconnect", net, p.ids[f"uav-{CUT_UAV}"])
+        p.wait_log("ground-station", f"uav lost {CUT_UAV}", 10.0, since=t_cut)
+        time.sleep(max(0.0, t_cut + CUT_S - time.time()))  # the fault's duration, not a wait for an event
+        t_back = time.time()
+        docker("network", "connect", net, p.ids[f"uav-{CUT_UAV}"])
+        p.wait_log("world", f"UAV {CUT_UAV} is back", 30.0, since=t_back)
+        p.wait_log("ground-station", f"uav joined {CUT_UAV}", 30.0, since=t_back)
+        t_rejoined = time.time()
+        assert p.state(f"uav-{CUT_UAV}")["Pid"] == pid  # the same agent process, never restarted
+        # 2. the ground station killed and started again: it resumes from the topology the agents hold
+        docker("kill", p.ids["ground-station"])
+        t_gs = time.time()
+        docker("start", p.ids["ground-station"])
+        up = p.wait_log("ground-station", "up (topology version", START_S, since=t_gs)
+        resumed = p.wait_log("ground-station", "(resumed", 30.0, since=t_gs)
+        warm = p.wait_log("ground-station", "planner warm", START_S, since=t_gs)
+        t_warm = time.time()
+        # 3. the router killed and started again
+        docker("kill", p.ids["router"])
+        t_router = time.time()
+        docker("start", p.ids["router"])
+        outage = p.wait_log("world", "no router from", 60.0, since=t_router)
+        p.wait_log("ground-station", "t=", 60.0, since=time.time())  # the station ticks again
+        docker("kill", "-s", "TERM", p.ids["world"])
+        codes = p.wait_all(120.0)
+        assert codes == dict.fromkeys(codes, 0), codes
+
+        s = json.loads((p.out / "summary.json").read_text())
+        lost = events(s, "uav_lost", CUT_UAV)
+        joins = events(s, "uav_joins", CUT_UAV)
+        assert len(lost) == 1 and len(joins) == 1, s["events"]
+        assert not lost[0]["scheduled"] and not joins[0]["scheduled"], s["events"]
+        walls = {(w["kind"], w["uav"]): w for w in s["events_wall_clock"]}
+        noticed = walls[("uav_lost", CUT_UAV)]["noticed_unix_s"] - t_cut
+        assert 0.0 < noticed <= LEASE_S + TICK_WALL_S + 0.8, noticed  # the lease, a tick, docker's own delay
+        returned = walls[("uav_joins", CUT_UAV)]["noticed_unix_s"] - t_back
+        assert 0.0 < returned <= 10.0, returned
+        assert lost[0]["reconfigured_t"] is not None and joins[0]["reconfigured_t"] is not None, s["events"]
+        at_lost = [r for r in s["reconfigurations"] if f"uav lost {CUT_UAV}" in r["reason"]]
+        assert at_lost and CUT_UAV not in {u for e in at_lost[0]["paths"] for u in e[1]}, at_lost
+        at_join = [r for r in s["reconfigurations"] if f"uav joined {CUT_UAV}" in r["reason"]]
+        roles = {int(u) for e in at_join[0]["paths"] + at_join[0]["pending"] for u in e[1]}
+        assert CUT_UAV in roles, at_join[0]
+        # its physics goes on from where the world had it: held there while unheard, back at a hover
+        rows = rows_of(p.out, CUT_UAV)
+        before = [r for r in rows if r["t_s"] < lost[0]["t"]][-1]
+        first = next(r for r in rows if r["t_s"] >= joins[0]["t"])
+        assert first["t_s"] == joins[0]["t"] and (first["vx_mps"], first["vy_mps"], first["vz_mps"]) == (
+            0,
+            0,
+            0,
+        )
+        moved = math.dist(
+            [before[k] for k in ("x_m", "y_m", "z_m")], [first[k] for k in ("x_m", "y_m", "z_m")]
+        )
+        assert moved <= 1.0 * 26.9 + 1e-6, (before, first)  # at most the one step applied before the loss
+        # the ground station: the next version, at once, from the held chains; it plans again once warm
+        gs_versions = [r["version"] for r in s["reconfigurations"]]
+        assert gs_versions == sorted(gs_versions) and len(set(gs_versions)) == len(gs_versions), gs_versions
+        resumed_r = [r for r in s["reconfigurations"] if r["reason"].startswith("resumed")]
+        assert len(resumed_r) == 1, [r["reason"] for r in s["reconfigurations"]]
+        # the router: one outage, no UAV declared lost because of it, every process back
+        (out,) = [o for o in s["bus_outages"] if o["down_unix_s"] >= t_router - 1.0]
+        assert out["wall_s"] < 30.0, out
+        held_until = out["end_t"] + GRACE_S * speed + 1.0  # the grace after the world's router is back
+        at_outage = [e for e in s["events"] if e["kind"] == "uav_lost" and out["t"] <= e["t"] <= held_until]
+        assert not at_outage, s["events"]
+        acted = [
+            r for r in s["reconfigurations"] if out["t"] <= r["t"] <= held_until and "lost" in r["reason"]
+        ]
+        assert not acted, acted
+        times, static = sim_times(p.out / "recording.rrd")
+        assert {"world/terrain", "world/base"} <= static
+        assert out["end_t"] in times["world/event"]  # the world's bus_outage event, logged by the recorder
+        assert max(times["world/targets"]) >= out["end_t"]
+        print(
+            f"\ncut off UAV {CUT_UAV}: lost {noticed:.2f} s after the cut, back {returned:.2f} s after the "
+            f"reconnect (join at t={joins[0]['t']:.0f} s, re-planned {t_rejoined - t_back:.1f} s wall); "
+            f"ground station restarted: {up.strip()!r} / {resumed.strip()!r} / {warm.strip()!r} "
+            f"({t_warm - t_gs:.1f} s wall to warm); router outage {out['wall_s']:.2f} s wall "
+            f"(t={out['t']:.0f}..{out['end_t']:.0f} s): {outage.strip()!r}; missed reports "
+            f"{s['missed_reports']}, late {s['late_reports']}"
+        )
+    finally:
+        p.down()
+
+
+def test_lossy_slow_link_of_one_agent(tmp_path: Path) -> None:
+    speed, uav, lease_ms, delay_s, loss = 10.0, 2, 10000, 0.05, 0.1
+    run = f"lossy-{os.getpid()}"
+    name = f"uavrelay-lossy-{os.getpid()}"
+    holder: dict[str, Project] = {}
+    proxy = DelayProxy(lambda: (holder["p"].ip("router"), 7447), delay_s)
+    endpoint = f"tcp/proxyhost:{proxy.port}"
+    services = {
+        "world": {"command": world_command(run, speed, 120.0)},
+        f"uav-{uav}": {
+            "command": agent_command(run, uav, "--lease-ms", str(lease_ms), endpoint=endpoint),
+            "extra_hosts": ["proxyhost:host-gateway"],
+        },
+    }
+    p = holder["p"] = Project(name, tmp_path, run, speed, services)
+    try:
+        p.up()
+        drop_packets(p.pid(f"uav-{uav}"), loss)
+        p.wait_log("world", "t=0 s ", START_S)
+        rtt = round_trip_s(f"tcp/127.0.0.1:{proxy.port}")
+        p.wait_log("world", "t=90 s ", 60.0)
+        dropped = dropped_packets(p.pid(f"uav-{uav}"))  # while its network namespace exists
+        codes = p.wait_all(120.0)
+        assert codes == dict.fromkeys(codes, 0), codes
+        s = json.loads((p.out / "summary.json").read_text())
+        assert not events(s, "uav_lost", uav), s["events"]
+        assert rtt >= 2 * delay_s, rtt  # out and back through the proxy, each way delayed
+        assert proxy.connections >= 2, proxy.connections  # the agent's and the probe's
+        assert dropped["INPUT"] > 0 and dropped["OUTPUT"] > 0, dropped
+        assert max(s["hard_violations"].values()) <= 1e-6, s["hard_violations"]
+        print(
+            f"\nlossy link of UAV {uav}: round trip {rtt * 1e3:.0f} ms through the proxy, drops {dropped}, "
+            f"longest silence {proxy.max_gap_s:.2f} s, missed reports {s['missed_reports']}, late "
+            f"{s['late_reports']}, breaches {s['command_breaches']['by_uav']}"
+        )
+    finally:
+        p.down()
+        proxy.close()
