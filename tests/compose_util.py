@@ -221,22 +221,20 @@ class DelayProxy:
         server.close()
 
     async def _pipe(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter, client: bool) -> None:
+        """Copy reader to writer, each chunk held delay_s; returns when the reader ends or a write fails."""
         queue: asyncio.Queue[tuple[float, bytes]] = asyncio.Queue()
 
         async def send() -> None:
             while True:
                 due, data = await queue.get()
-                if not data:
-                    break
                 await asyncio.sleep(max(0.0, due - time.monotonic()))
                 writer.write(data)
                 await writer.drain()
-            writer.close()
 
         sender = asyncio.ensure_future(send())
         last = time.monotonic()
         try:
-            while data := await reader.read(65536):
+            while (data := await reader.read(65536)) and not sender.done():
                 now = time.monotonic()
                 if client:
                     self.max_gap_s = max(self.max_gap_s, now - last)
@@ -244,8 +242,8 @@ class DelayProxy:
                 queue.put_nowait((now + self.delay_s, data))
         except OSError:
             pass
-        queue.put_nowait((0.0, b""))
-        await sender
+        finally:
+            sender.cancel()
 
     async def _client(self, reader: asyncio.StreamReader, writer: asyncio.StreamWriter) -> None:
         self.connections += 1
@@ -255,9 +253,16 @@ class DelayProxy:
         except OSError:
             writer.close()
             return
-        await asyncio.gather(
-            self._pipe(reader, up_writer, True), self._pipe(up_reader, writer, False), return_exceptions=True
-        )
+        pipes = [
+            asyncio.ensure_future(self._pipe(reader, up_writer, True)),
+            asyncio.ensure_future(self._pipe(up_reader, writer, False)),
+        ]
+        # one side closed: close the other at once (a reset, as a broken path gives), not after the backlog
+        await asyncio.wait(pipes, return_when=asyncio.FIRST_COMPLETED)
+        for task in pipes:
+            task.cancel()
+        for w in (writer, up_writer):
+            w.transport.abort()
 
     def close(self) -> None:
         """Stop serving."""
@@ -266,28 +271,30 @@ class DelayProxy:
 
 
 def round_trip_s(endpoint: str, n: int = 10) -> float:
-    """The median time of a put to come back to this process's own subscriber through endpoint's router."""
+    """The median time of a put from one session to reach another, both clients through endpoint (a put
+    is delivered to a session's own subscribers locally, so two sessions: out and back through it)."""
     from uavrelay.bus import Bus, BusConfig
 
-    bus = Bus(BusConfig(endpoint=endpoint))
+    tx, rx = Bus(BusConfig(endpoint=endpoint)), Bus(BusConfig(endpoint=endpoint))
     got = threading.Event()
-    sub = bus.session.declare_subscriber("uavrelay/probe/rtt", lambda _s: got.set())
+    sub = rx.session.declare_subscriber("uavrelay/probe/rtt", lambda _s: got.set())
     times = []
     try:
         deadline = time.monotonic() + 10.0
         while not got.is_set():  # until the subscription's declaration has reached the router
             assert time.monotonic() < deadline, "no echo through the proxy"
-            bus.session.put("uavrelay/probe/rtt", b"x")
+            tx.session.put("uavrelay/probe/rtt", b"x")
             got.wait(0.2)
         for _ in range(n):
             got.clear()
             t0 = time.monotonic()
-            bus.session.put("uavrelay/probe/rtt", b"x")
+            tx.session.put("uavrelay/probe/rtt", b"x")
             assert got.wait(10.0), "no echo through the proxy"
             times.append(time.monotonic() - t0)
     finally:
         sub.undeclare()
-        bus.close()
+        tx.close()
+        rx.close()
     return sorted(times)[len(times) // 2]
 
 
