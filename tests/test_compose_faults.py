@@ -202,10 +202,12 @@ def test_lossy_slow_link_of_one_agent(tmp_path: Path) -> None:
         assert proxy.connections >= 3, proxy.connections  # the agent's and the probe's two
         assert dropped["INPUT"] > 0 and dropped["OUTPUT"] > 0, dropped
         assert max(s["hard_violations"].values()) <= 1e-6, s["hard_violations"]
+        own = s["reports_by_uav"].get(str(uav), {})
+        assert own.get("missed", 0) + own.get("late", 0) > 0, s["reports_by_uav"]  # the link shows, counted
         print(
             f"\nlossy link of UAV {uav}: round trip {rtt * 1e3:.0f} ms through the proxy, drops {dropped}, "
-            f"longest silence {proxy.max_gap_s:.2f} s, missed reports {s['missed_reports']}, late "
-            f"{s['late_reports']}, breaches {s['command_breaches']['by_uav']}"
+            f"longest silence {proxy.max_gap_s:.2f} s, reports missed / late by UAV "
+            f"{s['reports_by_uav']}, breaches {s['command_breaches']['by_uav']}"
         )
     finally:
         p.down()

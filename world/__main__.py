@@ -91,7 +91,7 @@ class WorldShell:
     def _on_report(self, rep: UavReport, _key: str) -> None:
         with self.cv:
             if rep.k <= self.closed_k:  # its tick is over (a slow or lossy link): counted, not applied
-                self.sim.metrics.late_reports += 1
+                self.sim.metrics.count_report(rep.uav, "late")
                 return
             self.reports.setdefault(rep.k, {})[rep.uav] = rep
             self.cv.notify_all()
@@ -316,7 +316,8 @@ class WorldShell:
             with self.cv:
                 got = self.reports.pop(k, {})
                 self.closed_k = k
-            self.sim.metrics.missed_reports += len(set(live) - set(got))
+            for u in set(live) - set(got):
+                self.sim.metrics.count_report(u, "missed")
             for rep in got.values():
                 self.sim.apply(rep)
                 self.costs.append([rep.t_s, rep.uav, rep.cost, rep.solve_ms, rep.status])

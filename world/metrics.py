@@ -46,6 +46,7 @@ class RunMetrics:
     slack_ticks_nonzero: int = 0
     missed_reports: int = 0
     late_reports: int = 0  # reports that came after their tick was closed (realtime), not applied
+    reports_by_uav: dict[int, dict[str, int]] = field(default_factory=dict)  # uav → missed, late
     command_breaches: dict[int, int] = field(default_factory=dict)  # uav → commands held to its limits
     report_offset_m: float = 0.0  # largest gap between a UAV's reported position and the world's
 
@@ -64,6 +65,15 @@ class RunMetrics:
                 self.min_separation_m = min(
                     self.min_separation_m, float(np.linalg.norm(positions[a] - positions[b]))
                 )
+
+    def count_report(self, uav: int, what: str) -> None:
+        """A report of a UAV missed (none by the next tick) or late (after it): counted per UAV and in all."""
+        if what == "missed":
+            self.missed_reports += 1
+        else:
+            self.late_reports += 1
+        n = self.reports_by_uav.setdefault(uav, {"missed": 0, "late": 0})
+        n[what] += 1
 
     def record_limits(self, speed_excess_mps: float, accel_excess_mps2: float) -> None:
         """Largest excess of the velocity and acceleration limits seen in a tick (0 if none)."""
@@ -142,4 +152,5 @@ class RunMetrics:
             "slacks": {"max_by_kind": self.slack_max, "uav_ticks_with_slack": self.slack_ticks_nonzero},
             "missed_reports": self.missed_reports,
             "late_reports": self.late_reports,
+            "reports_by_uav": {str(u): n for u, n in sorted(self.reports_by_uav.items())},
         }
