@@ -106,9 +106,9 @@ up: image  ## run SCENARIO (paper scenario 1) in containers at UAVRELAY_SPEED (1
 	d=$$UAVRELAY_RUNS/$$run; echo "$$d/summary.json, $$d/figures/; recording: uavrelay view $$d"; \
 	exit $$status
 
-test-compose: $(STAMP)  ## build the image, run scenario 1 in containers, kill an agent, check the failover
+test-compose: $(STAMP)  ## build the image, run scenario 1 in containers: an agent killed, network faults (docs/faults.md)
 	@if docker info >/dev/null 2>&1; then $(MAKE) --no-print-directory image; fi
-	$(PY) -m pytest -m compose -v -s tests/test_compose.py
+	UAVRELAY_IMAGE=$(IMAGE) $(PY) -m pytest -m compose -v -s tests/test_compose.py tests/test_compose_faults.py
 
 clean:  ## remove the environment and caches
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache

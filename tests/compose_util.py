@@ -10,6 +10,7 @@ import asyncio
 import json
 import os
 import selectors
+import shutil
 import socket
 import subprocess
 import threading
@@ -174,6 +175,18 @@ class Project:
         if self.out.is_dir():
             (self.out / "compose.log").write_text(logs)
         self.run("down", "-v", "--remove-orphans", check=False, timeout_s=180.0)
+
+
+def need_nsenter() -> None:
+    """nsenter and iptables on the host, as root (they reach into a container's network namespace)."""
+    from test_compose import in_ci
+
+    if os.geteuid() == 0 and shutil.which("nsenter") and shutil.which("iptables"):
+        return
+    problem = "dropping packets needs nsenter and iptables on the host, run as root"
+    if in_ci():
+        pytest.fail(problem)
+    pytest.skip(problem)
 
 
 def drop_packets(pid: int, probability: float) -> None:

@@ -35,6 +35,7 @@ from compose_util import (
     drop_packets,
     dropped_packets,
     events,
+    need_nsenter,
     round_trip_s,
     world_command,
 )
@@ -171,6 +172,7 @@ def test_cut_off_agent_restarted_ground_station_and_router(tmp_path: Path) -> No
 
 
 def test_lossy_slow_link_of_one_agent(tmp_path: Path) -> None:
+    need_nsenter()
     speed, uav, lease_ms, delay_s, loss = 10.0, 2, 10000, 0.05, 0.1
     run = f"lossy-{os.getpid()}"
     name = f"uavrelay-lossy-{os.getpid()}"
