@@ -45,7 +45,9 @@ from world.presence import GRACE_S
 
 pytestmark = pytest.mark.compose
 
-START_S = 300.0  # wall seconds for the first ticks: images start, the planner warms up (2 loaded cores)
+START_S = (
+    600.0  # wall seconds for the first plan and ticks: images start, the planner warms up (2 loaded cores)
+)
 CUT_UAV = 3  # the agent cut off the network
 CUT_S = 10.0  # wall seconds it stays cut off
 LEASE_S = 1.0  # the default transport lease (uavrelay.bus)
@@ -73,8 +75,10 @@ def test_cut_off_agent_restarted_ground_station_and_router(tmp_path: Path) -> No
     p = Project(f"uavrelay-faults-{os.getpid()}", tmp_path, run, speed, services)
     try:
         p.up()
-        p.wait_log("world", "t=0 s ", START_S)
-        p.wait_log("world", "t=30 s ", 60.0)
+        p.wait_log("ground-station", "topology v1 ", START_S)  # the station is up and has planned
+        t_planned = time.time()
+        p.wait_log("world", "t=30 s ", START_S)
+        p.wait_log("ground-station", "t=", 60.0, since=t_planned)  # and keeps up with the ticks
         # 1. cut off: lost within its lease, back as a join with a role, the same process
         net = p.network()
         pid = p.state(f"uav-{CUT_UAV}")["Pid"]
