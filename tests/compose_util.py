@@ -106,7 +106,7 @@ class Project:
 
     def up(self) -> None:
         """`up -d` and the container id of every service."""
-        self.run("up", "-d")
+        self.run("up", "-d", timeout_s=600.0)  # the router's healthcheck first: slow on a loaded machine
         for name in self.run("config", "--services").split():
             cid = self.run("ps", "-a", "-q", name).strip()
             assert cid, f"no container for service {name}"
