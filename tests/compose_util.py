@@ -47,27 +47,33 @@ def bus_flags(run: str, endpoint: str = "tcp/router:7447") -> list[str]:
     return ["--connect", endpoint, "--run", run]
 
 
-def world_command(run: str, speed: float, duration_s: float) -> list[str]:
+def world_command(run: str, speed: float, duration_s: float, scenario: str = SCENARIO) -> list[str]:
     """The world's command of the committed file with a duration of the test's."""
     return [
-        "python", "-m", "world", "--scenario", SCENARIO, *bus_flags(run), "--out", f"/runs/{run}",
+        "python", "-m", "world", "--scenario", scenario, *bus_flags(run), "--out", f"/runs/{run}",
         "--mode", "realtime", "--speed", str(speed), "--wait-recorder", "--duration", str(duration_s),
     ]  # fmt: skip
 
 
-def agent_command(run: str, uav: int, *extra: str, endpoint: str = "tcp/router:7447") -> list[str]:
+def agent_command(
+    run: str, uav: int, *extra: str, endpoint: str = "tcp/router:7447", scenario: str = SCENARIO
+) -> list[str]:
     """An agent's command of the committed file, with extra flags."""
-    return [
-        "python",
-        "-m",
-        "agents",
-        "--scenario",
-        SCENARIO,
-        *bus_flags(run, endpoint),
-        "--uav",
-        str(uav),
-        *extra,
-    ]
+    flags = [*bus_flags(run, endpoint), "--uav", str(uav), *extra]
+    return ["python", "-m", "agents", "--scenario", scenario, *flags]
+
+
+def maxflow_scenario(folder: Path) -> dict[str, Any]:
+    """Paper scenario 1 with the max-flow planner, written to folder; the override entry that mounts it at
+    /faults. The ground station is then up at once (no warm-up of minutes) and cheap per tick, which
+    the bus faults do not depend on."""
+    text = (ROOT / "scenarios" / "paper_scenario1.toml").read_text()
+    assert "\n[reconfiguration]\n" in text
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "paper_scenario1.toml").write_text(
+        text.replace("\n[reconfiguration]\n", '\n[reconfiguration]\nplanner = "maxflow"\n', 1)
+    )
+    return {"volumes": [f"{folder}:/faults:ro"]}
 
 
 class Project:

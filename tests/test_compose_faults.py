@@ -25,6 +25,7 @@ import os
 import time
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 import pytest
 from compose_util import (
@@ -35,6 +36,7 @@ from compose_util import (
     drop_packets,
     dropped_packets,
     events,
+    maxflow_scenario,
     need_nsenter,
     round_trip_s,
     world_command,
@@ -71,7 +73,16 @@ def rows_of(run_dir: Path, uav: int) -> list[dict[str, float]]:
 def test_cut_off_agent_restarted_ground_station_and_router(tmp_path: Path) -> None:
     speed = 5.0
     run = f"faults-{os.getpid()}"
-    services = {"world": {"command": world_command(run, speed, 3600.0)}}  # ended by the test (SIGTERM)
+    mount = maxflow_scenario(tmp_path / "faults")  # the ground station plans at once (no warm-up)
+    scn = "/faults/paper_scenario1.toml"
+    bus = ["--connect", "tcp/router:7447", "--run", run]
+    recorder = ["python", "-m", "uavrelay.tools.recorder", "--scenario", scn, *bus, "--out", f"/runs/{run}"]
+    services: dict[str, Any] = {
+        "world": {"command": world_command(run, speed, 3600.0, scn), **mount},  # ended by the test (SIGTERM)
+        "ground-station": {"command": ["python", "-m", "ground_station", "--scenario", scn, *bus], **mount},
+        "recorder": {"command": recorder, **mount},
+        **{f"uav-{u}": {"command": agent_command(run, u, scenario=scn), **mount} for u in range(1, 5)},
+    }
     p = Project(f"uavrelay-faults-{os.getpid()}", tmp_path, run, speed, services)
     try:
         p.up()
@@ -97,7 +108,7 @@ def test_cut_off_agent_restarted_ground_station_and_router(tmp_path: Path) -> No
         t_gs = time.time()
         docker("start", p.ids["ground-station"])
         up = p.wait_log("ground-station", "up (topology version", START_S, since=t_gs)
-        resumed = p.wait_log("ground-station", "(resumed", 30.0, since=t_gs)
+        resumed = p.wait_log("ground-station", "(restart", 30.0, since=t_gs)
         # 3. the router killed and started again
         docker("kill", p.ids["router"])
         t_router = time.time()
@@ -146,7 +157,7 @@ def test_cut_off_agent_restarted_ground_station_and_router(tmp_path: Path) -> No
         # the ground station: the next version, at once, from the held chains; it plans again once warm
         gs_versions = [r["version"] for r in s["reconfigurations"]]
         assert gs_versions == sorted(gs_versions) and len(set(gs_versions)) == len(gs_versions), gs_versions
-        i = next(i for i, r in enumerate(s["reconfigurations"]) if r["reason"].startswith("resumed"))
+        i = next(i for i, r in enumerate(s["reconfigurations"]) if r["reason"].startswith("restart"))
         assert gs_versions[i] == gs_versions[i - 1] + 1, s["reconfigurations"]
         assert 0.0 <= log_time(resumed) - log_time(up) <= 5.0, (up, resumed)  # from the held chains, at once
         # the router: one outage, no UAV declared lost because of it, every process back
