@@ -205,11 +205,10 @@ class WorldShell:
             back = self.link.outages[-1] if len(self.link.outages) > self.outages_told else None
             self.outages_told = len(self.link.outages)
         if back is not None:
-            self.log.warning(
-                "no router from t=%.0f s to t=%.0f s (%.1f s wall)", back["t"], t_s, back["wall_s"]
-            )
-            detail = f"the world had no router from t={back['t']:.0f} s ({back['wall_s']:.1f} s wall)"
-            self.bus.publish(keys.event(self.cfg.run), Event(kind="bus_outage", t_s=t_s, detail=detail))
+            t0, t1, wall_s = back["t"], back["end_t"], back["wall_s"]
+            self.log.warning("no router from t=%.0f s to t=%.0f s (%.1f s wall)", t0, t1, wall_s)
+            detail = f"the world had no router from t={t0:.0f} s to t={t1:.0f} s ({wall_s:.1f} s wall)"
+            self.bus.publish(keys.event(self.cfg.run), Event(kind="bus_outage", t_s=t1, detail=detail))
         return holding
 
     def live_at(self, k: int) -> list[int]:
