@@ -3,7 +3,7 @@
 Run by `make test-compose` (marker ``compose``), image ``UAVRELAY_IMAGE`` (default uavrelay:latest). Two
 short realtime runs of paper scenario 1, each its own compose project, always taken down:
 
-- one run, three faults in turn: an agent's container cut off the network for 10 s and put back (lost
+- one run (paper scenario 1 with the max-flow planner: the ground station is up at once), three faults in turn: an agent's container cut off the network for 10 s and put back (lost
   within its lease, then a join with a role again, no restart); the ground station's container killed
   and started again (it carries on from the bus); the router's container killed and started again
   (every client comes back by itself, no UAV is declared lost, the outage is in the summary and the
