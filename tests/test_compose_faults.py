@@ -3,11 +3,12 @@
 Run by `make test-compose` (marker ``compose``), image ``UAVRELAY_IMAGE`` (default uavrelay:latest). Two
 short realtime runs of paper scenario 1, each its own compose project, always taken down:
 
-- one run (paper scenario 1 with the max-flow planner: the ground station is up at once), three faults in turn: an agent's container cut off the network for 10 s and put back (lost
-  within its lease, then a join with a role again, no restart); the ground station's container killed
-  and started again (it carries on from the bus); the router's container killed and started again
-  (every client comes back by itself, no UAV is declared lost, the outage is in the summary and the
-  recording). The world is ended by a SIGTERM once the test has seen all three.
+- one run, with the max-flow planner (the ground station is up at once), three faults in turn: an
+  agent's container cut off the network for 10 s and put back (lost within its lease, then a join with
+  a role again, no restart); the ground station's container killed and started again (it carries on
+  from the bus); the router's container killed and started again (every client comes back by itself,
+  no UAV is declared lost, the outage is in the summary and the recording). The world is ended by a
+  SIGTERM once the test has seen all three.
 - one run with one agent on a lossy, slow link: 10 % of its packets dropped both ways (iptables in its
   network namespace, from the host) and 50 ms added each way (a delaying proxy between it and the
   router). It is not declared lost; its late and missed reports are counted; no hard limit is broken.
