@@ -125,7 +125,9 @@ def test_cut_off_agent_restarted_ground_station_and_router(tmp_path: Path) -> No
         joins = events(s, "uav_joins", CUT_UAV)
         assert lost and joins and lost[0]["t"] < joins[0]["t"], s["events"]
         assert not lost[0]["scheduled"] and not joins[0]["scheduled"], s["events"]
-        walls = {(w["kind"], w["uav"]): w for w in s["events_wall_clock"]}
+        walls: dict[tuple[str, int], dict[str, Any]] = {}
+        for w in s["events_wall_clock"]:  # the first of each (a loaded machine may lose a UAV again)
+            walls.setdefault((w["kind"], w["uav"]), w)
         noticed = walls[("uav_lost", CUT_UAV)]["noticed_unix_s"] - t_cut
         # within the lease (plus a tick and docker's own delay), unless the world's own link to the router
         # went meanwhile (a loaded machine): then losses wait for the grace after it came back (presence.py)
