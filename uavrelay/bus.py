@@ -68,9 +68,27 @@ def _config(
     return c
 
 
-def open_router(endpoint: str, lease_ms: int = 1000) -> zenoh.Session:
-    """A Zenoh router listening on endpoint, opened by our own code (no external binary)."""
-    return zenoh.open(_config("router", lease_ms, listen=[endpoint]))
+def router_config(endpoint: str, lease_ms: int = 1000, connect: list[str] | None = None) -> zenoh.Config:
+    """A router's config: listening on endpoint, its admin space readable (``@/<zid>/router/**``), and
+    linked to the routers in connect (a mesh): it retries them for ever (every 0.25 s, backing off to
+    1 s), so either side may start or restart first. Routers route among themselves by link state."""
+    c = _config("router", lease_ms, listen=[endpoint], connect=connect)
+    c.insert_json5("adminspace/enabled", "true")
+    c.insert_json5("adminspace/permissions", json.dumps({"read": True, "write": False}))
+    if connect:
+        c.insert_json5("connect/timeout_ms", "-1")
+        c.insert_json5("connect/exit_on_failure", "false")
+        c.insert_json5(
+            "connect/retry",
+            json.dumps({"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}),
+        )
+    return c
+
+
+def open_router(endpoint: str, lease_ms: int = 1000, connect: list[str] | None = None) -> zenoh.Session:
+    """A Zenoh router listening on endpoint (and linked to the routers in connect), opened by our own
+    code (no external binary)."""
+    return zenoh.open(router_config(endpoint, lease_ms, connect))
 
 
 class BusError(RuntimeError):

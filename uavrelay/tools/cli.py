@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from uavrelay.tools import compose, diagnose, launcher, pathloss_cli, webview
+from uavrelay.tools import compose, diagnose, launcher, pathloss_cli, routers, webview
 from uavrelay.tools.bench import cli as bench_cli
 from uavrelay.tools.bench import report as report_cli
 from uavrelay.tools.bound import cli as bound_cli
@@ -26,6 +26,9 @@ def build_parser() -> argparse.ArgumentParser:
     c = sub.add_parser("compose", help="write the docker-compose.yml that runs a scenario as containers")
     compose.add_arguments(c)
     c.set_defaults(func=compose.main)
+    rt = sub.add_parser("routers", help="every router of a mesh from Zenoh's admin space (clients, links)")
+    routers.add_arguments(rt)
+    rt.set_defaults(func=routers.main)
     b = sub.add_parser("bench", help="benchmarks, JSON on stdout (docs/design.md §10)")
     bench_cli.add_arguments(b)
     b.set_defaults(func=bench_cli.main)

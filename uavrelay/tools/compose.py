@@ -133,8 +133,9 @@ def _check_terrain(scenario: Path) -> None:
         raise ValueError(f"terrain.spec {raw!r}: give a path inside the scenario's folder, relative to it")
 
 
-def render(scenario: Path, out: Path) -> str:
-    """The compose file of a scenario file, as written to `out` (paths relative to out's folder)."""
+def render(scenario: Path, out: Path, hosts: int = 1) -> str:
+    """The compose file of a scenario file, as written to `out` (paths relative to out's folder); with
+    hosts=2 the two-host mesh of uavrelay/tools/compose_mesh.py."""
     _check_terrain(scenario)  # before loading, which would first miss a terrain file outside the folder
     scn = load_scenario(scenario)
     base = out.resolve().parent
@@ -142,12 +143,16 @@ def render(scenario: Path, out: Path) -> str:
     scenario_dir = rel if rel.startswith((".", "/")) else f"./{rel}"
     shown = os.path.relpath(scenario.resolve(), base)
     command = "uavrelay compose " + shown + ("" if out.name == "docker-compose.yml" else f" --out {out.name}")
+    if hosts == 2:
+        from uavrelay.tools.compose_mesh import mesh_yaml  # it imports this module's helpers
+
+        return mesh_yaml(scn, scenario.name, scenario_dir, command + " --hosts 2")
     return compose_yaml(scn, scenario.name, scenario_dir, command)
 
 
-def write_compose(scenario: Path, out: Path) -> str:
+def write_compose(scenario: Path, out: Path, hosts: int = 1) -> str:
     """Write the compose file of a scenario to out (temporary name, then rename); returns its text."""
-    text = render(scenario, out)
+    text = render(scenario, out, hosts)
     tmp = out.with_name(f".{out.name}.tmp")
     tmp.write_text(text)
     os.replace(tmp, out)
@@ -158,12 +163,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of `uavrelay compose`."""
     p.add_argument("scenario", type=Path)
     p.add_argument("--out", type=Path, default=Path("docker-compose.yml"), help="compose file to write")
+    p.add_argument(
+        "--hosts",
+        type=int,
+        choices=(1, 2),
+        default=1,
+        help="2: two hosts (docker networks), each with its own router, the routers linked (docs/mesh.md)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:
     """Entry of `uavrelay compose`."""
     try:
-        write_compose(args.scenario, args.out)
+        write_compose(args.scenario, args.out, args.hosts)
     except ValueError as exc:
         print(f"uavrelay compose: error: {exc}", file=sys.stderr)
         return 2

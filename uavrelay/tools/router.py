@@ -3,6 +3,11 @@
 With ``--run RUN`` it also ends by itself once that run is over: after the world's final tick, as soon
 as every liveliness token of the run (agents, ground station, recorder, world) is gone, or at the
 latest ``--linger-s`` after the final tick. That is how a compose deployment ends when the run does.
+
+With ``--connect tcp/HOST:PORT`` (repeatable) it also links to other routers, router to router: a mesh
+of hosts, each with its own router and its processes as clients of it (``uavrelay compose --hosts 2``,
+docs/mesh.md). The link is retried until it holds and again whenever it drops, so either router may
+start, die or restart first; data, queries and liveliness tokens cross it both ways.
 """
 
 from __future__ import annotations
@@ -64,6 +69,13 @@ def main(argv: list[str] | None = None) -> int:
     """Open a router and keep it until SIGTERM or SIGINT (or, with --run, the end of that run)."""
     p = argparse.ArgumentParser(prog="python -m uavrelay.tools.router", description=__doc__)
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help="endpoint to listen on")
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="another router to link to (repeatable): a mesh of routers",
+    )
     p.add_argument("--lease-ms", type=int, default=1000)
     p.add_argument("--run", default=None, help="end when this run is over (compose)")
     p.add_argument(
@@ -74,9 +86,9 @@ def main(argv: list[str] | None = None) -> int:
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
-    session = open_router(args.listen, args.lease_ms)
+    session = open_router(args.listen, args.lease_ms, args.connect or None)
     watch = RunWatch(session, args.run, stop) if args.run else None
-    log.info("listening on %s", args.listen)
+    log.info("listening on %s%s", args.listen, "".join(f", linked to {e}" for e in args.connect))
     print("ready", flush=True)
     while not stop.wait(0.5):
         if watch is not None and watch.overdue(args.linger_s):
