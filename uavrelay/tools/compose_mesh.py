@@ -21,6 +21,9 @@ from uavrelay.scenario import Scenario
 from uavrelay.tools.compose import IMAGE, IN_RUNS, IN_SCENARIOS, PORT, _flow, _q
 
 HOSTS = ("a", "b")
+# A router's CPU weight (docker's default is 1024): on a host short of CPU it is scheduled before the
+# agents, so its links' keep-alives go out in time and no lease lapses for want of a time slice.
+ROUTER_CPU_SHARES = 8192
 
 
 def host_of(index: int) -> str:
@@ -57,6 +60,7 @@ def _router(host: str, run: str) -> list[str]:
         "    pull_policy: never",
         "    init: true",
         f"    networks: [host-{host}, backbone]",
+        f"    cpu_shares: {ROUTER_CPU_SHARES}",
         "    command: " + _flow(cmd),
         "    healthcheck:",
         "      test: "
@@ -69,7 +73,7 @@ def _router(host: str, run: str) -> list[str]:
     ]
     if host == "b":
         lines += ["    depends_on:", "      router-a:", "        condition: service_healthy"]
-    return lines + [""]
+    return [*lines, ""]
 
 
 def mesh_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: str) -> str:
@@ -98,8 +102,8 @@ def mesh_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: str
         "# `docker-compose start router-b` brings it back (its agents reconnect). One image, never pulled.",
         "# Environment: UAVRELAY_RUN (run id and folder under UAVRELAY_RUNS, default the scenario's name),",
         "# UAVRELAY_SPEED (realtime speed-up, default 1 = wall clock), UAVRELAY_DURATION (simulated",
-        f"# seconds, default {scn.duration_s:g}), UAVRELAY_RUNS (host folder, default ./runs; files in it are",
-        "# written by root), UAVRELAY_IMAGE (default uavrelay:latest).",
+        f"# seconds, default {scn.duration_s:g}), UAVRELAY_RUNS (host folder, default ./runs; files in it",
+        "# are written by root), UAVRELAY_IMAGE (default uavrelay:latest).",
         "",
         "networks:",
         "  host-a: {}",
@@ -127,11 +131,12 @@ def mesh_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: str
     for i, u in enumerate(scn.uavs):
         host = host_of(i)
         lines.append("")
-        lines.append(f"  # UAV {u.id} on host {host.upper()}")
+        note = f"  # UAV {u.id} on host {host.upper()}"
         if u.start_t_s > 0:
-            lines.append(f"  # UAV {u.id} joins at t = {u.start_t_s:g} s: its agent waits, the world lets it fly then")
+            note += f"; joins at t = {u.start_t_s:g} s (its agent waits, the world lets it fly then)"
         if u.id in lost:
-            lines.append(f"  # UAV {u.id} is lost at t = {lost[u.id]:g} s: the world cuts it off, the agent idles")
+            note += f"; lost at t = {lost[u.id]:g} s (the world cuts it off, the agent idles)"
+        lines.append(note)
         cmd = ["python", "-m", "agents", "--scenario", in_scn, *bus(host), "--uav", str(u.id)]
         lines += [f"  uav-{u.id}:", f"    <<: *host-{host}", "    command: " + _flow(cmd)]
     return "\n".join(lines) + "\n"
