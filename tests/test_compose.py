@@ -24,7 +24,7 @@ from test_recording import sim_times
 pytestmark = pytest.mark.compose
 
 ROOT = Path(__file__).resolve().parents[1]
-IMAGE = os.environ.get("UAVRELAY_IMAGE", "uavrelay:latest")  # the image under test
+IMAGE = os.environ.get("UAVRELAY_IMAGE", "uavrelay:latest")
 SPEED = 10.0  # realtime ×10: the 300 s scenario takes 30 s of wall time
 # The agent whose container is killed: UAV 4, at 90 s, before the scenario's own loss of it at 120 s.
 # Killing another UAV would leave two after 120 s, and the chain planner then serves one target well
