@@ -168,4 +168,7 @@ class Bus:
     def close(self) -> None:
         """Undeclare everything and close the session."""
         self._keep.clear()
-        self.session.close()
+        try:
+            self.session.close()
+        except zenoh.ZError as exc:  # a router gone or a starved host: the process still ends cleanly
+            log.warning("closing the Zenoh session failed: %s", str(exc).split(" at ")[0])

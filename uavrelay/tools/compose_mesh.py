@@ -24,6 +24,8 @@ HOSTS = ("a", "b")
 # A router's CPU weight (docker's default is 1024): on a host short of CPU it is scheduled before the
 # agents, so its links' keep-alives go out in time and no lease lapses for want of a time slice.
 ROUTER_CPU_SHARES = 8192
+WORLD_CPU_SHARES = 4096  # the world keeps the clock: its ticks and its session before the agents
+LEASE = "${UAVRELAY_LEASE_MS:-1000}"  # every process's transport lease (bus.py), the same for all
 
 
 def host_of(index: int) -> str:
@@ -52,6 +54,7 @@ def _anchor(host: str, scenario_dir: str) -> list[str]:
 def _router(host: str, run: str) -> list[str]:
     """A host's router: on its host's network and the backbone; router B links to router A."""
     cmd = ["python", "-m", "uavrelay.tools.router", "--listen", f"tcp/0.0.0.0:{PORT}", "--run", run]
+    cmd += ["--lease-ms", LEASE]
     if host == "b":
         cmd += ["--connect", f"tcp/router-a:{PORT}"]
     lines = [
@@ -85,7 +88,7 @@ def mesh_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: str
     on = {h: [u.id for i, u in enumerate(scn.uavs) if host_of(i) == h] for h in HOSTS}
 
     def bus(host: str) -> list[str]:
-        return ["--connect", f"tcp/router-{host}:{PORT}", "--run", run]
+        return ["--connect", f"tcp/router-{host}:{PORT}", "--run", run, "--lease-ms", LEASE]
 
     world = ["python", "-m", "world", "--scenario", in_scn, *bus("a"), "--out", out, "--mode", "realtime"]
     world += ["--speed", "${UAVRELAY_SPEED:-1}", "--duration", f"${{UAVRELAY_DURATION:-{scn.duration_s:g}}}"]
@@ -102,8 +105,9 @@ def mesh_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: str
         "# `docker-compose start router-b` brings it back (its agents reconnect). One image, never pulled.",
         "# Environment: UAVRELAY_RUN (run id and folder under UAVRELAY_RUNS, default the scenario's name),",
         "# UAVRELAY_SPEED (realtime speed-up, default 1 = wall clock), UAVRELAY_DURATION (simulated",
-        f"# seconds, default {scn.duration_s:g}), UAVRELAY_RUNS (host folder, default ./runs; files in it",
-        "# are written by root), UAVRELAY_IMAGE (default uavrelay:latest).",
+        f"# seconds, default {scn.duration_s:g}), UAVRELAY_LEASE_MS (every process's transport lease,",
+        "# default 1000), UAVRELAY_RUNS (host folder, default ./runs; files in it are written by root),",
+        "# UAVRELAY_IMAGE (default uavrelay:latest). Routers and the world have a larger CPU weight.",
         "",
         "networks:",
         "  host-a: {}",
@@ -117,6 +121,7 @@ def mesh_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: str
         *_router("b", run),
         "  world:",
         "    <<: *host-a",
+        f"    cpu_shares: {WORLD_CPU_SHARES}",
         "    command: " + _flow(world),
         "",
         "  ground-station:",
