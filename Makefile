@@ -19,7 +19,7 @@ export UAVRELAY_RUNS ?= $(CURDIR)/runs
 UP_FILE   = $(if $(filter scenarios/paper_scenario1.toml,$(SCENARIO)),docker-compose.yml,build/compose/$(basename $(notdir $(SCENARIO))).yml)
 UP        = $(COMPOSE) -p uavrelay -f $(UP_FILE)
 
-.PHONY: help setup test run view bench bench-corpus bound report lint golden clean wheelhouse image compose up test-compose
+.PHONY: help setup test run view bench bench-corpus bound report lint golden clean wheelhouse image compose up test-compose test-m32
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -106,9 +106,13 @@ up: image  ## run SCENARIO (paper scenario 1) in containers at UAVRELAY_SPEED (1
 	d=$$UAVRELAY_RUNS/$$run; echo "$$d/summary.json, $$d/figures/; recording: uavrelay view $$d"; \
 	exit $$status
 
-test-compose: $(STAMP)  ## build the image, run scenario 1 in containers, kill an agent, check the failover
+test-compose: $(STAMP)  ## build the image, run scenario 1 in containers, kill an agent, check the failover; the same over two hosts (docs/mesh.md)
 	@if docker info >/dev/null 2>&1; then $(MAKE) --no-print-directory image; fi
-	$(PY) -m pytest -m compose -v -s tests/test_compose.py
+	UAVRELAY_IMAGE=$(IMAGE) $(PY) -m pytest -m compose -v -s tests/test_compose.py tests/test_compose_mesh.py
+
+test-m32: $(STAMP)  ## 32 agent containers over two hosts, three killed at once (M32_SPEED, M32_DURATION_S; docs/mesh.md)
+	@if docker info >/dev/null 2>&1; then $(MAKE) --no-print-directory image; fi
+	UAVRELAY_IMAGE=$(IMAGE) $(PY) -m pytest -m compose -v -s tests/test_compose_m32.py
 
 clean:  ## remove the environment and caches
 	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache
