@@ -89,17 +89,20 @@ class MeshCompose(Compose):
         prefix = f"{self.project}_"
         return {v["MacAddress"]: k.removeprefix(prefix) for k, v in nets.items()}
 
-    def traffic(self, service: str) -> dict[str, dict[str, int]]:
-        """Bytes and packets of each interface of a running container, by the network it is on."""
-        out = subprocess.run(
+    def traffic(self, service: str) -> dict[str, dict[str, int]] | None:
+        """Bytes and packets of each interface of a running container, by the network it is on; None
+        when the container has stopped."""
+        p = subprocess.run(
             ["docker", "exec", self.ids[service], "python", "-c", _IFACES],
             capture_output=True,
             text=True,
             timeout=60,
-            check=True,
-        ).stdout
+        )
+        if p.returncode != 0:
+            assert not self.state(service)["Running"], p.stderr
+            return None
         by_mac = self.networks_of(service)
-        return {by_mac.get(v.pop("mac"), iface): v for iface, v in json.loads(out).items()}
+        return {by_mac.get(v.pop("mac"), iface): v for iface, v in json.loads(p.stdout).items()}
 
     def routers(self) -> list[dict[str, Any]]:
         """The mesh as Zenoh's admin space shows it: `uavrelay routers --json` inside router-a."""
@@ -111,8 +114,10 @@ class MeshCompose(Compose):
         return list(json.loads(p.stdout))
 
 
-def load_line(name: str, traffic: dict[str, dict[str, int]]) -> str:
+def load_line(name: str, traffic: dict[str, dict[str, int]] | None) -> str:
     """One line of a router's load: bytes and packets in and out on each network."""
+    if traffic is None:
+        return f"{name}: not read (its container had stopped)"
     parts = [
         f"{net}: rx {v['rx_bytes'] / 1e6:.2f} MB / {v['rx_packets']} pkt, "
         f"tx {v['tx_bytes'] / 1e6:.2f} MB / {v['tx_packets']} pkt"

@@ -72,7 +72,9 @@ def show_load(c: MeshCompose, expect_clients: dict[str, int]) -> list[dict[str, 
     holds its host's clients (plus the querying client on router A)."""
     mesh = c.routers()
     for name in ("router-a", "router-b"):
-        print(load_line(name, c.traffic(name)))
+        traffic = c.traffic(name)
+        assert traffic is not None and {"backbone", f"host-{name[-1]}"} <= set(traffic), (name, traffic)
+        print(load_line(name, traffic))
     shown = [{k: r[k] for k in ("zid", "clients", "routers", "stats")} for r in mesh]
     print("admin space:", json.dumps(shown))
     assert len(mesh) == 2, mesh
