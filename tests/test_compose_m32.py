@@ -2,7 +2,8 @@
 agents killed in one `docker kill`.
 
 The scenario's file is generated (`uavrelay compose --hosts 2`), its run cut to ``M32_DURATION_S``
-simulated seconds (``UAVRELAY_DURATION``) at ``M32_SPEED`` (default ×1, wall clock); at
+simulated seconds (``UAVRELAY_DURATION``) at ``M32_SPEED`` (default ×1, wall clock), with every
+process's lease ``M32_LEASE_MS`` (default 1000, the deployment's); at
 t = ``KILL_AT_S`` UAVs 10 (host B), 11 (host A) and 12 (host B) are killed at once. All three must
 be declared lost, the topology re-planned without them, the run completed with a whole summary. It
 prints what the machine sustained: wall time against simulated time, missed reports, the ground
@@ -45,6 +46,7 @@ def test_three_of_thirty_two_agents_killed_at_once(tmp_path: Path) -> None:
         "UAVRELAY_RUN": run,
         "UAVRELAY_SPEED": f"{SPEED:g}",
         "UAVRELAY_DURATION": f"{DURATION_S:g}",
+        "UAVRELAY_LEASE_MS": os.environ.get("M32_LEASE_MS", "1000"),
     }
     c = MeshCompose(tmp_path / "m32.yml", f"uavrelay-m32-{os.getpid()}", env)
     out = runs / run

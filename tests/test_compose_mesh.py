@@ -32,6 +32,10 @@ SCENARIO = ROOT / "scenarios" / "corpus" / "ridges_ne_m4.toml"
 SPEED = 2.0  # realtime ×2: 90 s of wall (×10 falls behind on a busy 2-core host)
 DURATION_S = 180.0
 KILL_AFTER_S = 60  # simulated seconds: killed once the world has logged this tick
+# A killed process's (or router's) connection closes and is seen at once, whatever the lease: the lease
+# bounds only the detection of a silent link. A busy 2-core host starves a process of its keep-alives
+# for over a second, which a 1 s lease takes for a loss; 3 s keeps such false losses out of the test.
+LEASE_MS = 3000
 DETECT_S = 2.0  # wall seconds from a kill to the world's detection (lease 1 s; a closed link at once)
 SERVED_AGAIN_S = 60.0  # simulated seconds from the kill until every target is served again
 
@@ -46,6 +50,7 @@ def start(tmp_path: Path, tag: str) -> tuple[MeshCompose, Path]:
     run = f"mesh-{tag}-{os.getpid()}"
     env = {**os.environ, "UAVRELAY_RUNS": str(runs), "UAVRELAY_RUN": run, "UAVRELAY_SPEED": str(SPEED)}
     env["UAVRELAY_DURATION"] = f"{DURATION_S:g}"
+    env["UAVRELAY_LEASE_MS"] = str(LEASE_MS)
     c = MeshCompose(tmp_path / "mesh.yml", f"uavrelay-mesh-{tag}-{os.getpid()}", env)
     return c, runs / run
 
