@@ -89,9 +89,10 @@ def show_load(c: MeshCompose, expect_clients: dict[str, int]) -> list[dict[str, 
     return mesh
 
 
-def check_loss(s: dict[str, Any], uav: int, t_kill: float, after_t: float = 0.0) -> dict[str, Any]:
-    """The unscheduled loss of uav: detected within DETECT_S of the kill, a topology without it within
-    a tick, every target served again within SERVED_AGAIN_S of the loss or of after_t; the event."""
+def check_loss(s: dict[str, Any], uav: int, t_kill: float, after_t: float | None) -> dict[str, Any]:
+    """The unscheduled loss of uav: detected within DETECT_S of the kill, a topology without it that
+    still serves a target within a tick, and (after_t given) every target served again within
+    SERVED_AGAIN_S of the loss or of after_t; the event."""
     lost = [e for e in s["events"] if e["kind"] == "uav_lost" and e["uav"] == uav and not e["scheduled"]]
     assert len(lost) == 1, s["events"]
     ev = lost[0]
@@ -106,7 +107,9 @@ def check_loss(s: dict[str, Any], uav: int, t_kill: float, after_t: float = 0.0)
     assert detected is not None and 0.0 <= detected - t_kill <= DETECT_S, (t_kill, walls[0])
     topo = [r for r in s["reconfigurations"] if r["t"] == ev["reconfigured_t"] and "lost" in r["reason"]]
     assert topo and all(uav not in [int(u) for u in p[1]] for p in topo[0]["paths"]), s["reconfigurations"]
-    assert all(ev["t"] + o <= max(ev["t"], after_t) + SERVED_AGAIN_S for o in ev["outage_s"]), ev
+    assert len(topo[0]["unserved"]) < len(s["targets"]), topo[0]  # the UAVs left still serve a target
+    if after_t is not None:
+        assert all(ev["t"] + o <= max(ev["t"], after_t) + SERVED_AGAIN_S for o in ev["outage_s"]), ev
     return dict(ev, detected_after_kill_s=detected - t_kill)
 
 
@@ -127,7 +130,9 @@ def test_killing_an_agent_on_the_far_host_fails_over_across_the_mesh(tmp_path: P
 
         s = json.loads((out / "summary.json").read_text())
         assert s["mode"] == "realtime" and s["duration_s"] == DURATION_S
-        ev = check_loss(s, 4, t_kill)
+        # ridges_ne_m4 needs two relays per target (its planner's "fewest [2, 2]"): with three UAVs left
+        # one target stays unserved by design, so only the re-plan is checked, not every target served
+        ev = check_loss(s, 4, t_kill, None)
         assert ev["t"] >= KILL_AFTER_S, ev
         assert [e["kind"] for e in s["events"] if e["uav"] == 4] == ["uav_lost"], s["events"]
         times, _ = sim_times(out / "recording.rrd")
