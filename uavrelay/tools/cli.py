@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from uavrelay.tools import compose, diagnose, launcher, pathloss_cli, routers, webview
+from uavrelay.tools import compose, creds, diagnose, launcher, pathloss_cli, routers, webview
 from uavrelay.tools.bench import cli as bench_cli
 from uavrelay.tools.bench import report as report_cli
 from uavrelay.tools.bound import cli as bound_cli
@@ -29,6 +29,9 @@ def build_parser() -> argparse.ArgumentParser:
     rt = sub.add_parser("routers", help="every router of a mesh from Zenoh's admin space (clients, links)")
     routers.add_arguments(rt)
     rt.set_defaults(func=routers.main)
+    cr = sub.add_parser("creds", help="make a run's credentials and router ACL (docs/security.md)")
+    creds.add_arguments(cr)
+    cr.set_defaults(func=creds.main)
     b = sub.add_parser("bench", help="benchmarks, JSON on stdout (docs/design.md §10)")
     bench_cli.add_arguments(b)
     b.set_defaults(func=bench_cli.main)
