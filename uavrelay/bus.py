@@ -94,13 +94,33 @@ USERS_FILE = "users.txt"  # the router's user:password dictionary, in its auth f
 ACL_FILE = "acl.json"  # the router's access_control section, in its auth folder
 
 
-def open_router(endpoint: str, lease_ms: int = 1000, auth: Path | None = None) -> zenoh.Session:
-    """A Zenoh router listening on endpoint, opened by our own code (no external binary).
+def router_config(endpoint: str, lease_ms: int = 1000, connect: list[str] | None = None) -> zenoh.Config:
+    """A router's config: listening on endpoint, its admin space readable (``@/<zid>/router/**``), and
+    linked to the routers in connect (a mesh): it retries them for ever (every 0.25 s, backing off to
+    1 s), so either side may start or restart first. Routers route among themselves by link state."""
+    c = _config("router", lease_ms, listen=[endpoint], connect=connect)
+    c.insert_json5("adminspace/enabled", "true")
+    c.insert_json5("adminspace/permissions", json.dumps({"read": True, "write": False}))
+    if connect:
+        c.insert_json5("connect/timeout_ms", "-1")
+        c.insert_json5("connect/exit_on_failure", "false")
+        c.insert_json5(
+            "connect/retry",
+            json.dumps({"period_init_ms": 250, "period_max_ms": 1000, "period_increase_factor": 2}),
+        )
+    return c
+
+
+def open_router(
+    endpoint: str, lease_ms: int = 1000, auth: Path | None = None, connect: list[str] | None = None
+) -> zenoh.Session:
+    """A Zenoh router listening on endpoint (and linked to the routers in connect), opened by our own
+    code (no external binary).
 
     With an auth folder (`uavrelay creds`' ``router/``) it admits only the users of its dictionary and
     enforces its ACL (``transport/auth/usrpwd/dictionary_file``, ``access_control``).
     """
-    c = _config("router", lease_ms, listen=[endpoint])
+    c = router_config(endpoint, lease_ms, connect)
     if auth is not None:
         try:
             acl = json.loads((auth / ACL_FILE).read_text())
@@ -234,4 +254,7 @@ class Bus:
     def close(self) -> None:
         """Undeclare everything and close the session."""
         self._keep.clear()
-        self.session.close()
+        try:
+            self.session.close()
+        except zenoh.ZError as exc:  # a router gone or a starved host: the process still ends cleanly
+            log.warning("closing the Zenoh session failed: %s", str(exc).split(" at ")[0])

@@ -3,8 +3,14 @@
 With ``--run RUN`` it also ends by itself once that run is over: after the world's final tick, as soon
 as every liveliness token of the run (agents, ground station, recorder, world) is gone, or at the
 latest ``--linger-s`` after the final tick. That is how a compose deployment ends when the run does.
+
 With ``--auth DIR`` (``uavrelay creds``' ``router/`` folder) it admits only the users of DIR/users.txt
 and enforces DIR/acl.json (docs/security.md).
+
+With ``--connect tcp/HOST:PORT`` (repeatable) it also links to other routers, router to router: a mesh
+of hosts, each with its own router and its processes as clients of it (``uavrelay compose --hosts 2``,
+docs/mesh.md). The link is retried until it holds and again whenever it drops, so either router may
+start, die or restart first; data, queries and liveliness tokens cross it both ways.
 """
 
 from __future__ import annotations
@@ -68,6 +74,13 @@ def main(argv: list[str] | None = None) -> int:
     """Open a router and keep it until SIGTERM or SIGINT (or, with --run, the end of that run)."""
     p = argparse.ArgumentParser(prog="python -m uavrelay.tools.router", description=__doc__)
     p.add_argument("--listen", default=DEFAULT_ENDPOINT, help="endpoint to listen on")
+    p.add_argument(
+        "--connect",
+        action="append",
+        default=[],
+        metavar="ENDPOINT",
+        help="another router to link to (repeatable): a mesh of routers",
+    )
     p.add_argument("--lease-ms", type=int, default=1000)
     p.add_argument("--run", default=None, help="end when this run is over (compose)")
     p.add_argument("--auth", type=Path, default=None, help="users.txt + acl.json folder: access control on")
@@ -80,12 +93,13 @@ def main(argv: list[str] | None = None) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     try:
-        session = open_router(args.listen, args.lease_ms, args.auth)
+        session = open_router(args.listen, args.lease_ms, args.auth, args.connect or None)
     except (BusError, zenoh.ZError) as exc:
         print(f"router: error: {str(exc).split(' at /')[0]}", file=sys.stderr)
         return 2
     watch = RunWatch(session, args.run, stop) if args.run else None
-    log.info("listening on %s, access control %s", args.listen, "on" if args.auth else "off")
+    links = "".join(f", linked to {e}" for e in args.connect)
+    log.info("listening on %s%s, access control %s", args.listen, links, "on" if args.auth else "off")
     print("ready", flush=True)
     while not stop.wait(0.5):
         if watch is not None and watch.overdue(args.linger_s):
