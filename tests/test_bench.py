@@ -121,3 +121,14 @@ def test_service_corpus_bench_json_schema(
 def test_corpus_flag_is_refused_for_other_benches(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "mpc", "--corpus", "--quick"]) == 2
     assert "--corpus is for" in capsys.readouterr().err
+
+
+def test_acl_bench_times_round_trips_through_the_router_with_and_without(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["bench", "acl", "--json", "--quick"]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    cases = {r["case"]: r for r in rep["results"]}
+    assert set(cases) == {"round trip/acl", "round trip/no-acl", "access control overhead (block medians)"}
+    for name in ("round trip/acl", "round trip/no-acl"):
+        assert cases[name]["messages"] == 100 and 0 < cases[name]["min"] <= cases[name]["median"]

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from uavrelay.tools.bench import (
+    acl,
     agreement,
     mpc,
     planner,
@@ -27,6 +28,7 @@ CORPUS_BENCHES: dict[str, Callable[..., list[dict[str, Any]]]] = {
     "service": service_corpus.run,
 }
 BENCHES = {
+    "acl": acl.run,
     "agreement": agreement.run,
     "propagation": propagation.run,
     "mpc": mpc.run,
