@@ -146,7 +146,7 @@ def test_killing_an_agent_container_fails_over(tmp_path: Path) -> None:
     out = runs / run
     t_start = time.monotonic()
     try:
-        c.run("up", "-d")
+        c.run("up", "-d", timeout_s=600.0)  # the creds one-shot, then the router, then the rest
         c.collect_ids()
 
         wait_for_line(c.ids["world"], f"t={KILL_AFTER_S} s ", 240.0)
