@@ -45,6 +45,12 @@ def _round_trips(creds: Path | None, n: int) -> list[float]:
             ),
             world.session.declare_subscriber(keys.state(RUN, 1), lambda _s: back.set()),
         ]
+        deadline = time.monotonic() + 60.0  # until both subscriptions have reached the router
+        while not back.is_set():
+            if time.monotonic() > deadline:
+                raise RuntimeError("no round trip within 60 s")
+            world.session.put(keys.tick(RUN), PAYLOAD)
+            back.wait(0.2)
         out = []
         for i in range(n + 50):  # the first 50 warm the path up
             back.clear()
