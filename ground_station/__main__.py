@@ -112,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
                 gone.clear()
             decision = gs.on_tick(tick, seen_gone)
             for kind, uav in decision.detections:
-                bus.publish(keys.event(cfg.run), Event(kind=kind, t_s=tick.t_s, uav=uav))
+                bus.publish(keys.gs_event(cfg.run), Event(kind=kind, t_s=tick.t_s, uav=uav))
             if decision.topology is not None:
                 bus.publish(keys.topology(cfg.run), decision.topology)
                 served = [int(np.round(x)) for x in decision.topology.unserved]

@@ -95,7 +95,7 @@ class SystemRun:
         self.bus = Bus(BusConfig(endpoint=la.endpoint, run=la.run_id))
         put = self.obs.items.put
         self.bus.subscribe(keys.tick(la.run_id), Tick, lambda m, _k: put((time.monotonic(), m)))
-        self.bus.subscribe(keys.event(la.run_id), Event, lambda m, _k: put((time.monotonic(), m)))
+        self.bus.subscribe(keys.events_any(la.run_id), Event, lambda m, _k: put((time.monotonic(), m)))
         self.bus.subscribe(keys.topology(la.run_id), TopologyMsg, lambda m, _k: put((time.monotonic(), m)))
         flags = [
             "--out",
@@ -173,7 +173,7 @@ class CliRun:
         self.bus = Bus(BusConfig(endpoint=data["endpoint"], run=data["run"], creds=creds))
         put, run = self.obs.items.put, data["run"]
         self.bus.subscribe(keys.tick(run), Tick, lambda m, _k: put((time.monotonic(), m)))
-        self.bus.subscribe(keys.event(run), Event, lambda m, _k: put((time.monotonic(), m)))
+        self.bus.subscribe(keys.events_any(run), Event, lambda m, _k: put((time.monotonic(), m)))
         self.bus.subscribe(keys.topology(run), TopologyMsg, lambda m, _k: put((time.monotonic(), m)))
 
     def wait(self, timeout_s: float) -> int:

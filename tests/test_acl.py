@@ -135,7 +135,7 @@ def test_only_the_world_publishes_ticks(router: Router) -> None:
     controls = {  # a key each rogue may put on, which the world reads
         "ground_station": keys.gs_ack(RUN),
         "uav2": keys.state(RUN, 2),
-        "launcher": keys.event(RUN),
+        "launcher": keys.launcher_event(RUN),
     }
     for role, key in controls.items():
         seen_by_world = router.inbox("world", key)
@@ -145,6 +145,17 @@ def test_only_the_world_publishes_ticks(router: Router) -> None:
         until(seen_by_world, f"{role} control".encode())
     router.session("world").put(keys.tick(RUN), b"world tick")  # the control: after them to uav1
     assert until(ticks, b"world tick") == [(keys.tick(RUN), b"world tick")]
+
+
+def test_each_process_publishes_events_only_under_its_own_key(router: Router) -> None:
+    events = router.inbox("recorder", keys.events_any(RUN))
+    for role, own in (("ground_station", keys.gs_event(RUN)), ("launcher", keys.launcher_event(RUN))):
+        rogue = router.session(role)
+        rogue.put(keys.event(RUN), f"{role} world event".encode())  # the world's key: refused
+        rogue.put(own, f"{role} event".encode())  # its own key, after it on one transport: through
+        assert until(events, f"{role} event".encode()) == [(own, f"{role} event".encode())]
+    router.session("world").put(keys.event(RUN), b"world event")  # the control: the world's own
+    assert until(events, b"world event") == [(keys.event(RUN), b"world event")]
 
 
 def test_a_subscription_outside_the_role_receives_nothing(router: Router) -> None:
@@ -207,13 +218,15 @@ def test_every_key_of_keys_py_has_a_rule() -> None:
     """Every key function of uavrelay.keys appears in the access table (none is left to the default)."""
     table = {g.key for g in acl.grants(RUN, [1, 2])}
     built = {
-        keys.tick(RUN), keys.event(RUN), keys.truth(RUN), keys.state(RUN, 1), keys.states(RUN),
+        keys.tick(RUN), keys.event(RUN), keys.gs_event(RUN), keys.launcher_event(RUN),
+        keys.events_any(RUN), keys.truth(RUN), keys.state(RUN, 1), keys.states(RUN),
         keys.alive(RUN, 2), keys.alive_all(RUN), keys.topology(RUN), keys.topology_store(RUN, 1),
         keys.gs_ack(RUN), keys.gs_alive(RUN), keys.recorder_alive(RUN), keys.world_alive(RUN),
     }  # fmt: skip
     public = {n for n in dir(keys) if callable(getattr(keys, n)) and not n.startswith("_")}
     assert public - {"uav_of", "alive_any", "everything", "annotations"} == {
-        "tick", "event", "truth", "state", "states", "alive", "alive_all", "topology", "topology_store",
+        "tick", "event", "gs_event", "launcher_event", "events_any", "truth", "state", "states", "alive",
+        "alive_all", "topology", "topology_store",
         "gs_ack", "gs_alive", "recorder_alive", "world_alive",
     }  # fmt: skip
     assert built <= table, built - table

@@ -108,6 +108,8 @@ def test_garbage_on_every_key_crashes_nothing(tmp_path: Path) -> None:
         targets = [
             keys.tick(run),
             keys.event(run),
+            keys.gs_event(run),
+            keys.launcher_event(run),
             keys.topology(run),
             keys.gs_ack(run),
             *(keys.state(run, u) for u in range(1, 5)),

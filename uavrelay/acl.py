@@ -57,7 +57,10 @@ def grants(run: str, uav_ids: Iterable[int]) -> list[Grant]:
     agents = tuple(uav_role(u) for u in uavs)
     table = [
         Grant(keys.tick(run), "data", (WORLD,), (GS, RECORDER, LAUNCHER, *agents)),
-        Grant(keys.event(run), "data", (WORLD, GS, LAUNCHER), (WORLD, RECORDER, LAUNCHER)),
+        Grant(keys.event(run), "data", (WORLD,), ()),
+        Grant(keys.gs_event(run), "data", (GS,), ()),
+        Grant(keys.launcher_event(run), "data", (LAUNCHER,), ()),
+        Grant(keys.events_any(run), "data", (), (WORLD, RECORDER, LAUNCHER)),
         Grant(keys.truth(run), "data", (WORLD,), (RECORDER, LAUNCHER)),
         Grant(keys.topology(run), "data", (GS,), (WORLD, RECORDER, LAUNCHER, *agents)),
         Grant(keys.gs_ack(run), "data", (GS,), (WORLD,)),

@@ -25,6 +25,21 @@ def event(run: str) -> str:
     return f"{_run(run)}/world/event"
 
 
+def gs_event(run: str) -> str:
+    """The ground station's detections of losses and joins (Event, kind ``*_detected``)."""
+    return f"{_run(run)}/gs/event"
+
+
+def launcher_event(run: str) -> str:
+    """The launcher's reports of agent processes that ended (Event, kind ``uav_exited``)."""
+    return f"{_run(run)}/launcher/event"
+
+
+def events_any(run: str) -> str:
+    """Every process's events: the world's, the ground station's and the launcher's (subscription)."""
+    return f"{_run(run)}/*/event"
+
+
 def truth(run: str) -> str:
     """The world's true losses and metrics per tick (Truth)."""
     return f"{_run(run)}/world/truth"

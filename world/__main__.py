@@ -72,7 +72,7 @@ class WorldShell:
         self.bus.subscribe(keys.states(run), UavReport, self._on_report)
         self.bus.subscribe(keys.gs_ack(run), GsAck, self._on_ack)
         self.bus.subscribe(keys.topology(run), TopologyMsg, self._on_topology)
-        self.bus.subscribe(keys.event(run), Event, self._on_event)
+        self.bus.subscribe(keys.events_any(run), Event, self._on_event)
         self.bus.watch_alive(keys.alive_all(run), self._on_alive)
         self.bus.watch_alive(keys.gs_alive(run), self._on_gs_alive)
         if self.wait_recorder:

@@ -212,9 +212,8 @@ def tell_world(launch: Launch, bus: Bus, w: Watch) -> None:
         return
     w.noticed = now
     for uav, what in w.exited.items():
-        bus.publish(
-            keys.event(launch.run_id), Event(kind="uav_exited", t_s=max(w.t_s, 0.0), uav=uav, detail=what)
-        )
+        ev = Event(kind="uav_exited", t_s=max(w.t_s, 0.0), uav=uav, detail=what)
+        bus.publish(keys.launcher_event(launch.run_id), ev)
 
 
 def supervise(launch: Launch, bus: Bus, events: queue.Queue[tuple[Any, ...]], quiet: bool) -> Watch:
@@ -311,7 +310,7 @@ def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool) -> int:
     events: queue.Queue[tuple[Any, ...]] = queue.Queue()
     run_id, out = launch.run_id, launch.out
     bus.subscribe(keys.tick(run_id), Tick, lambda t, _k: events.put(("tick", t.t_s, t.final)))
-    bus.subscribe(keys.event(run_id), Event, lambda e, _k: events.put(("event", e.kind, e.uav, e.t_s)))
+    bus.subscribe(keys.events_any(run_id), Event, lambda e, _k: events.put(("event", e.kind, e.uav, e.t_s)))
     world_flags = ["--out", str(out), "--mode", launch.mode, "--speed", str(launch.speed)]
     world_flags += ["--duration", str(launch.duration)]
     if recording:

@@ -333,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
     bus.subscribe(keys.tick(run), Tick, lambda m, _k: recorder.put("tick", m))
     bus.subscribe(keys.states(run), UavReport, lambda m, _k: recorder.put("report", m))
     bus.subscribe(keys.topology(run), TopologyMsg, lambda m, _k: recorder.put("topology", m))
-    bus.subscribe(keys.event(run), Event, lambda m, _k: recorder.put("event", m))
+    bus.subscribe(keys.events_any(run), Event, lambda m, _k: recorder.put("event", m))
     bus.token(keys.recorder_alive(run))
     log.info("recording to %s", args.out / RECORDING)
     try:
