@@ -187,6 +187,7 @@ def main(argv: list[str] | None = None) -> int:
             world.site,
             world.model,
             clock=time.perf_counter,
+            cpu_clock=time.thread_time,  # the step's own CPU, next to its wall time (a loaded machine)
         )
     cfg = bus_config(args)
     bus = open_bus(cfg, "agents")
@@ -254,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
                     slacks=res.slacks,
                     solve_ms=res.solve_ms,
                     step_ms=res.timings_ms.get("total", 0.0),
+                    step_cpu_ms=res.timings_ms.get("total_cpu", 0.0),
+                    solve_cpu_ms=res.timings_ms.get("qp_cpu", 0.0),
                     topology_version=topo.version if topo else 0,
                     message=res.message,
                     drops=bus.drops.total,

@@ -113,6 +113,7 @@ class MpcPlanner:
         site: SiteTerrain,
         model: PathLossModel,
         clock: Callable[[], float] | None = None,
+        cpu_clock: Callable[[], float] | None = None,
     ) -> None:
         self.limits = limits
         self.airspace = airspace
@@ -120,6 +121,7 @@ class MpcPlanner:
         self.site = site
         self.model = model
         self.clock = clock  # for diagnostics only; None → no timings
+        self.cpu_clock = cpu_clock  # CPU seconds of the stepping thread (diagnostics): total_cpu, qp_cpu
         self.unit = unit_samples(settings.samples)
         self.terrain = TerrainPlanes(site)  # reuses the lattice points while the box's window holds
         self._qp: SubproblemQP | None = None
@@ -129,6 +131,10 @@ class MpcPlanner:
     def _tick(self) -> float:
         """Clock reading in seconds, or 0 without a clock."""
         return self.clock() if self.clock is not None else 0.0
+
+    def _cpu(self) -> float:
+        """CPU clock reading in seconds, or 0 without one."""
+        return self.cpu_clock() if self.cpu_clock is not None else 0.0
 
     def qp_for(self, goals: list[LinkGoal], slot: bool = False) -> SubproblemQP:
         """The QP for this link layout: reused while the layout (topology) is unchanged, else rebuilt."""
@@ -199,14 +205,14 @@ class MpcPlanner:
         slot: FloatArray | None = None,
     ) -> MpcResult:
         """Plan from the state for the links to keep (and a slot (3,), ENU m); never raises on failure."""
-        t0 = self._tick()
+        t0, c0 = self._tick(), self._cpu()
         terrain, planes, timings = self.linearise(state, goals)
         use_slot = slot is not None and self.settings.slot_weight > 0
         qp = self.qp_for(goals, use_slot)
         pos = np.asarray(state.pos_enu_m, dtype=np.float64)
         v_prev = np.asarray(state.vel_prev_mps, dtype=np.float64)
         G, h_l, h_u = qp.rows(pos, v_prev, terrain, planes, goals, slot if use_slot else None)
-        t1 = self._tick()
+        t1, c1 = self._tick(), self._cpu()
         try:
             sol = qp.solve(G, h_l, h_u)
         except (RuntimeError, ValueError) as exc:  # PIQP refusing the data
@@ -214,6 +220,8 @@ class MpcPlanner:
             error = f"QP error: {exc}"
         t2 = self._tick()
         timings["qp"] = (t2 - t1) * 1e3
+        if self.cpu_clock is not None:
+            timings["qp_cpu"] = (self._cpu() - c1) * 1e3
         named = {"terrain": terrain} | {g.name: p[0] for g, p in zip(goals, planes, strict=True)}
         n, ts = self.settings.horizon, self.settings.ts_s
         if sol is not None:
@@ -225,7 +233,7 @@ class MpcPlanner:
                     self.settings.alpha_for(self.limits) * np.sum(vel**2)
                     + 0.5 * q @ (qp.p_diag[qp.n_v :] * q)
                 )
-                timings["total"] = (self._tick() - t0) * 1e3
+                timings |= self._totals(t0, c0)
                 return MpcResult(
                     status="solved",
                     positions_enu_m=pos + (qp.lift @ vel.ravel()).reshape(n, 3),
@@ -242,9 +250,14 @@ class MpcPlanner:
             error = f"QP {sol.status}" + (
                 f", hard limits exceeded by {excess:.2e}" if excess > HARD_TOL else ""
             )
-        return self._fallback(
-            pos, v_prev, prev, qp, sol, error, timings | {"total": (self._tick() - t0) * 1e3}, named
-        )
+        return self._fallback(pos, v_prev, prev, qp, sol, error, timings | self._totals(t0, c0), named)
+
+    def _totals(self, t0: float, c0: float) -> dict[str, float]:
+        """The step's wall ("total") and, with a CPU clock, CPU ("total_cpu") milliseconds since t0, c0."""
+        out = {"total": (self._tick() - t0) * 1e3}
+        if self.cpu_clock is not None:
+            out["total_cpu"] = (self._cpu() - c0) * 1e3
+        return out
 
     def _fallback(
         self,

@@ -17,7 +17,7 @@ from uavrelay.tools.diagnose import diagnose
 from uavrelay.tools.launcher import run as launch_run
 
 pytestmark = pytest.mark.slow
-TIMING_KEYS = ("wall_s", "solve_ms", "step_ms_p50", "events_wall_clock")
+TIMING_KEYS = ("wall_s", "solve_ms", "step_ms_p50", "timers_ms", "events_wall_clock")
 
 
 def _summary(out: Path) -> dict:

@@ -135,6 +135,8 @@ class UavReport(Message):
         "topology_version": "int",
         "message": "str",
         "drops": "int",
+        "step_cpu_ms": "float",
+        "solve_cpu_ms": "float",
     }
     uav: int
     k: int
@@ -150,6 +152,8 @@ class UavReport(Message):
     topology_version: int
     message: str = ""
     drops: int = 0
+    step_cpu_ms: float = 0.0  # CPU time (the agent thread's) of the step that step_ms times on the wall
+    solve_cpu_ms: float = 0.0  # CPU time of the QP solve call (solve_ms is PIQP's own wall time)
 
 
 @dataclass(frozen=True)

@@ -54,6 +54,7 @@ class WorldShell:
         self.cfg = bus_config(args)
         self.bus = open_bus(self.cfg, "world")
         self.reports: dict[int, dict[int, UavReport]] = {}
+        self.closed_k = -1  # the newest tick whose reports have been taken (later ones for it are late)
         self.acks: set[int] = set()
         self.alive: set[int] = set()
         self.seen: set[int] = set()  # UAVs whose token has appeared at some time
@@ -85,6 +86,9 @@ class WorldShell:
     # --- bus callbacks (Zenoh threads) ---
     def _on_report(self, rep: UavReport, _key: str) -> None:
         with self.cv:
+            if rep.k <= self.closed_k:  # its tick has closed: counted among the missed, now late
+                self.sim.metrics.late_reports += 1
+                return
             self.reports.setdefault(rep.k, {})[rep.uav] = rep
             self.cv.notify_all()
 
@@ -270,9 +274,13 @@ class WorldShell:
                     )
             else:
                 next_wall = wall0 + (k + 1) * ts / max(self.speed, 1e-9)
-                self.stop.wait(max(0.0, next_wall - time.monotonic()))
+                ahead_s = next_wall - time.monotonic()
+                if ahead_s < 0:  # this tick's work took longer than its period: the next one is late
+                    self.sim.metrics.late_ticks += 1
+                self.stop.wait(max(0.0, ahead_s))
             with self.cv:
                 got = self.reports.pop(k, {})
+                self.closed_k = k
             self.sim.metrics.missed_reports += len(set(live) - set(got))
             for rep in got.values():
                 self.sim.apply(rep)

@@ -44,7 +44,11 @@ class RunMetrics:
     fallbacks: int = 0
     slack_max: dict[str, float] = field(default_factory=dict)
     slack_ticks_nonzero: int = 0
-    missed_reports: int = 0
+    missed_reports: int = 0  # reports not in by the time their tick closed (a late or silent UAV)
+    late_reports: int = 0  # of those, reports that came after their tick had closed (not applied)
+    late_ticks: int = 0  # realtime: ticks the world itself published behind the wall clock
+    step_cpu_ms: list[float] = field(default_factory=list)  # the agents' own CPU per step
+    solve_cpu_ms: list[float] = field(default_factory=list)
     command_breaches: dict[int, int] = field(default_factory=dict)  # uav → commands held to its limits
     report_offset_m: float = 0.0  # largest gap between a UAV's reported position and the world's
 
@@ -75,10 +79,19 @@ class RunMetrics:
             self.command_breaches[uav] = self.command_breaches.get(uav, 0) + 1
         self.report_offset_m = max(self.report_offset_m, report_offset_m)
 
-    def record_solve(self, solve_ms: float, step_ms: float, status: str, slacks: dict[str, float]) -> None:
-        """One UAV's solve at a tick."""
+    def record_solve(
+        self,
+        solve_ms: float,
+        step_ms: float,
+        status: str,
+        slacks: dict[str, float],
+        cpu_ms: tuple[float, float] = (0.0, 0.0),
+    ) -> None:
+        """One UAV's solve at a tick (cpu_ms: the step's and the solve's CPU time, next to their wall)."""
         self.solve_ms.append(solve_ms)
         self.step_ms.append(step_ms)
+        self.step_cpu_ms.append(cpu_ms[0])
+        self.solve_cpu_ms.append(cpu_ms[1])
         if status != "solved":
             self.fallbacks += 1
         nonzero = False
@@ -140,4 +153,21 @@ class RunMetrics:
             "fallbacks": self.fallbacks,
             "slacks": {"max_by_kind": self.slack_max, "uav_ticks_with_slack": self.slack_ticks_nonzero},
             "missed_reports": self.missed_reports,
+            "late_reports": self.late_reports,
+            "late_ticks": self.late_ticks,
+            "timers_ms": {
+                name: _spread(v)
+                for name, v in (
+                    ("step", self.step_ms),
+                    ("step_cpu", self.step_cpu_ms),
+                    ("solve", self.solve_ms),
+                    ("solve_cpu", self.solve_cpu_ms),
+                )
+            },
         }
+
+
+def _spread(values: list[float]) -> dict[str, float]:
+    """Median, p99 and maximum of a list of timings (zeros when it is empty)."""
+    v = np.asarray(values, dtype=np.float64) if values else np.zeros(1)
+    return {"p50": float(np.median(v)), "p99": float(np.percentile(v, 99)), "max": float(v.max())}

@@ -166,7 +166,9 @@ class WorldSim:
             np.asarray(rep.vel_mps, dtype=np.float64), u.vel, self.scn.to_uav_limits(rep.uav), ts
         )
         self.metrics.record_limits(max(cmd.speed_excess_mps, 0.0), max(cmd.accel_excess_mps2, 0.0))
-        self.metrics.record_solve(rep.solve_ms, rep.step_ms, rep.status, rep.slacks)
+        self.metrics.record_solve(
+            rep.solve_ms, rep.step_ms, rep.status, rep.slacks, (rep.step_cpu_ms, rep.solve_cpu_ms)
+        )
         pos = u.pos + ts * cmd.vel_mps  # (1)–(2): the world integrates; the report's position is not taken
         reported = np.asarray(rep.pos_enu_m, dtype=np.float64)
         offset = float(np.linalg.norm(reported - pos)) if np.all(np.isfinite(reported)) else float("inf")

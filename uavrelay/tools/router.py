@@ -18,6 +18,7 @@ from uavrelay import keys
 from uavrelay.bus import DEFAULT_ENDPOINT, open_router
 from uavrelay.messages import MessageError, Tick, decode
 from uavrelay.runtime import setup_logging
+from uavrelay.tools.bus_count import ENV, counter_for
 
 
 class RunWatch:
@@ -69,6 +70,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--linger-s", type=float, default=30.0, help="with --run: wall seconds after the final tick"
     )
+    p.add_argument("--count-out", default=None, help=f"count messages and bytes into this JSON (or ${ENV})")
     args = p.parse_args(argv)
     log = setup_logging("router")
     stop = threading.Event()
@@ -76,6 +78,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(sig, lambda *_: stop.set())
     session = open_router(args.listen, args.lease_ms)
     watch = RunWatch(session, args.run, stop) if args.run else None
+    counter = counter_for(session, args.count_out)  # uavrelay.tools.bus_count
     log.info("listening on %s", args.listen)
     print("ready", flush=True)
     while not stop.wait(0.5):
@@ -86,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
             break
     if watch is not None and watch.final_at is not None:
         log.info("run %s is over: closing", args.run)
+    if counter is not None:
+        counter.close()
     session.close()
     return 0
 

@@ -15,6 +15,7 @@ from uavrelay.tools.bench import (
     planner,
     planner_corpus,
     propagation,
+    scale,
     service,
     service_corpus,
     topology,
@@ -34,6 +35,7 @@ BENCHES = {
     "run": run_bench.run,
     "service": service.run,
     "planner": planner.run,
+    "scale": scale.run,
 }
 
 
@@ -47,6 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--corpus", action="store_true", help="planner, service: over scenarios/corpus (roadmap)")
     p.add_argument("--scenario", action="append", default=None, help="with --corpus: only this one (repeat)")
     p.add_argument(
+        "--long", action="store_true", help="scale: the 32-UAV scenario for 300 s (lockstep, realtime)"
+    )
+    p.add_argument(
         "--first-seed", type=int, default=1, help="service: the first of the --runs seeds (held-out seeds)"
     )
 
@@ -54,6 +59,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> int:
     """Run the benchmark; JSON on stdout with --json, else a table."""
     extra: dict[str, Any] = {"first_seed": args.first_seed} if args.name == "service" else {}
+    if args.name == "scale":
+        extra["long"] = args.long
     fn = BENCHES[args.name]
     if args.corpus:
         if args.name not in CORPUS_BENCHES:
@@ -62,7 +69,8 @@ def main(args: argparse.Namespace) -> int:
         fn = CORPUS_BENCHES[args.name]
         extra["names"] = args.scenario
     results = fn(runs=args.runs, quick=args.quick, **extra)
-    rep = report(args.name + (" --corpus" if args.corpus else ""), results, quick=bool(args.quick))
+    name = args.name + (" --corpus" if args.corpus else "") + (" --long" if extra.get("long") else "")
+    rep = report(name, results, quick=bool(args.quick))
     if args.out is not None:
         write_whole(args.out, json.dumps(rep, indent=1) + "\n")
     print(json.dumps(rep, indent=1) if args.json else format_table(rep))
