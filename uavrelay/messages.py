@@ -39,7 +39,7 @@ _CHECKS: dict[str, Any] = {
     "vec3s": lambda x: isinstance(x, list) and all(_vec3(v) for v in x),
     "ints": lambda x: isinstance(x, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in x),
     "floats": lambda x: isinstance(x, list) and all(_num(v) for v in x),
-    "map": lambda x: isinstance(x, dict) and all(isinstance(k, str) for k in x),
+    "map": lambda x: isinstance(x, dict) and set(map(type, x)) <= {str},  # C speed: a tick holds ~700 links
     "vec3map": lambda x: isinstance(x, dict) and all(isinstance(k, str) and _vec3(v) for k, v in x.items()),
     "list": lambda x: isinstance(x, list),
 }

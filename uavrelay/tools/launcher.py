@@ -1,10 +1,11 @@
 """`uavrelay run SCENARIO`: the router, the world, the ground station and every agent as local processes.
 
-It shows progress, SIGKILLs the agent of a "lost" event at its time and starts a joining agent at its
-time. Each process logs to ``DIR/logs/<name>.log``; ``DIR/run.json`` holds the run id, the endpoint
-and every process's PID (also its process group) while the run runs. A recorder
-(``uavrelay.tools.recorder``) turns the bus into ``DIR/recording.rrd``; the world waits for it;
-``DIR/figures/`` is drawn at the end.
+It shows progress and SIGKILLs the agent of a "lost" event at its time. Every agent starts at once,
+a joining one too (as in compose): the world lets it fly from its time, so a join never waits for an
+agent's start-up (seconds of imports and terrain, many simulated seconds in lockstep). Each process
+logs to ``DIR/logs/<name>.log``; ``DIR/run.json`` holds the run id, the endpoint and every process's
+PID (also its process group) while the run runs. A recorder (``uavrelay.tools.recorder``) turns the
+bus into ``DIR/recording.rrd``; the world waits for it; ``DIR/figures/`` is drawn at the end.
 
 Only the world's end ends a run. An agent that dies (any signal, any time, before or after tick 0) is
 a lost UAV: the launcher says so, tells the world (a ``uav_exited`` event, repeated until the world
@@ -40,7 +41,6 @@ from uavrelay.scenario import Scenario, load_scenario
 from uavrelay.tools.figures import make_figures
 from uavrelay.tools.stopping import SignalStop, Stopped, how
 
-JOIN_LEAD_S = 3.0  # start a joining agent this much simulated time early (it needs a moment to boot)
 READY_TIMEOUT_S = 60.0
 FINISH_WAIT_S = 20.0  # after the world's end, how long (wall) the others may take to end by themselves
 STOP_WAIT_S = 20.0  # after SIGTERM, how long (wall) a child may take to end before SIGKILL
@@ -207,10 +207,9 @@ def tell_world(launch: Launch, bus: Bus, w: Watch) -> None:
 
 
 def supervise(launch: Launch, bus: Bus, events: queue.Queue[tuple[Any, ...]], quiet: bool) -> Watch:
-    """Follow the run until the world ends: scheduled losses and joins, progress, deaths."""
+    """Follow the run until the world ends: scheduled losses, progress, deaths."""
     scn = launch.scn
     lost = {e.uav: e.t_s for e in scn.events if e.kind == "uav_lost"}
-    joins = {u.id: u.start_t_s for u in scn.uavs if u.start_t_s > 0}
     w = Watch()
     last_print = -1e9
     while launch.procs["world"].popen.poll() is None:
@@ -235,9 +234,6 @@ def supervise(launch: Launch, bus: Bus, events: queue.Queue[tuple[Any, ...]], qu
                 if w.t_s >= t_l and p is not None and not p.killed_on_purpose and p.popen.poll() is None:
                     p.killed_on_purpose = True
                     launch.kill(p.name)
-            for join_id, t_j in joins.items():
-                if w.t_s >= t_j - JOIN_LEAD_S and f"uav{join_id}" not in launch.procs:
-                    launch.spawn(f"uav{join_id}", "agents", *launch.common(), "--uav", str(join_id))
             if not quiet and w.t_s - last_print >= 30.0:
                 last_print = w.t_s
                 print(f"  t={w.t_s:6.1f} s / {launch.duration:.0f} s", flush=True)
@@ -310,9 +306,8 @@ def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool) -> int:
         launch.spawn("recorder", "uavrelay.tools.recorder", *launch.common(), "--out", str(out))
     launch.spawn("world", "world", *launch.common(), *world_flags)
     launch.spawn("ground_station", "ground_station", *launch.common())
-    for u in launch.scn.uavs:
-        if u.start_t_s <= 0:
-            launch.spawn(f"uav{u.id}", "agents", *launch.common(), "--uav", str(u.id))
+    for u in launch.scn.uavs:  # a joining UAV's agent too: it waits for its time (the world decides)
+        launch.spawn(f"uav{u.id}", "agents", *launch.common(), "--uav", str(u.id))
     w = supervise(launch, bus, events, quiet)
     code = launch.procs["world"].popen.wait()
     if code != 0:

@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from uavrelay.tools.bench.common import write_whole
+from uavrelay.tools.bench.scale_report import render_scale
 
 HEADER = """# Results
 
@@ -66,7 +67,8 @@ def render(results_dir: Path) -> str:
             raise ValueError(f"{f}: not a benchmark report ({exc})") from exc
         if not isinstance(rep, dict) or "bench" not in rep or "results" not in rep:
             raise ValueError(f"{f}: not a benchmark report (no 'bench' and 'results')")
-        parts.append(render_bench(rep, f.name))
+        scale = str(rep["bench"]).startswith("scale")  # pivoted by fleet size (scale_report)
+        parts.append(render_scale(rep, f.name) if scale else render_bench(rep, f.name))
     return "\n".join(parts)
 
 
