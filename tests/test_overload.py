@@ -1,8 +1,9 @@
 """Graceful overload in real time: agents starved of CPU are late, skip to the newest tick, and are not lost.
 
 `uavrelay run` (a subprocess of its own, realtime ×SPEED) runs paper scenario 1; once it ticks, the
-test lowers the priority of every agent's main thread (the one that steps the MPC; Zenoh's threads,
-which keep its liveliness token, are left as they are) to nice 19 from outside, and starts a CPU hog:
+test lowers the priority of every agent from outside (nice 19 for its main thread, the one that steps
+the MPC, and for its session's scheduling group; Zenoh's threads, which keep its liveliness token,
+keep nice 0 inside it) and starts a CPU hog:
 two busy-loop processes per core, each pinned to its core with sched_setaffinity. The agents then
 cannot keep up with the clock. The world must count their late reports, each agent must skip to the
 newest tick (its log says how many stale ticks it skipped) instead of working through a backlog,
@@ -27,9 +28,10 @@ from uavrelay.messages import Event, Tick
 
 pytestmark = pytest.mark.slow
 START_S = 240.0  # wall seconds the processes may take to start (terrain, the ground station's warm-up)
-SPEED = 5.0  # realtime ×5: a tick every 0.2 s of wall time
+SPEED = 10.0  # realtime ×10: a tick every 0.1 s of wall time
 DURATION_S = 60.0
 HOG_FROM_S, HOG_UNTIL_S = 10.0, 40.0  # simulated seconds between which the hog runs
+GROUP_NICE = 10
 AGENTS = ("uav1", "uav2", "uav3", "uav4")
 HOG = "import os, sys\nos.sched_setaffinity(0, {int(sys.argv[1])})\nwhile True:\n    pass\n"
 
@@ -44,6 +46,20 @@ def start_hog() -> list[subprocess.Popen[bytes]]:
         for c in cores
         for _ in range(2)
     ]
+
+
+def starve(pid: int, nice: int = 19) -> None:
+    """Nice 19 (or `nice`) for an agent's main thread (its id is the PID) and, with autogroups, its session.
+
+    With the kernel's autogroup scheduling (each session a group: the launcher starts every child in
+    a session of its own) a thread's nice only weighs against its own process's other threads, so
+    the session's group is lowered too (to GROUP_NICE); inside it Zenoh's threads keep nice 0 and
+    win over the step.
+    """
+    os.setpriority(os.PRIO_PROCESS, pid, nice)
+    group = Path(f"/proc/{pid}/autogroup")
+    if group.is_file():  # nice 10 (a tenth of a nice-0 group's weight), not 19: Zenoh's threads must
+        group.write_text(str(min(nice, GROUP_NICE)))  # still send a keep-alive within the lease (1 s)
 
 
 def stop_hog(hog: list[subprocess.Popen[bytes]]) -> None:
@@ -66,14 +82,17 @@ def test_agents_starved_of_cpu_report_late_skip_ticks_and_are_not_lost(tmp_path:
             cr.obs.wait_for(
                 lambda m: isinstance(m, Tick) and m.t_s >= HOG_FROM_S, START_S, f"tick {HOG_FROM_S}"
             )
-            for name in AGENTS:  # the main thread's id is the PID: only it is lowered
-                os.setpriority(os.PRIO_PROCESS, cr.pids[name], 19)
+            for name in AGENTS:
+                starve(cr.pids[name])
             hog = start_hog()
             cr.obs.wait_for(
                 lambda m: isinstance(m, Tick) and m.t_s >= HOG_UNTIL_S, 120.0, f"tick {HOG_UNTIL_S}"
             )
         finally:
             stop_hog(hog)
+            for name in AGENTS:
+                with contextlib.suppress(OSError, KeyError):
+                    starve(cr.pids[name], 0)  # back to normal (lowering nice needs CAP_SYS_NICE)
         assert cr.wait(DURATION_S / SPEED + 120.0) == 0, cr.stderr()
         with contextlib.suppress(queue.Empty):  # everything the bus brought, to the final tick
             while True:
