@@ -250,8 +250,10 @@ def run(
     duration: float | None,
     quiet: bool = False,
     recording: bool = True,
+    figures: bool = True,
 ) -> int:
-    """Run a scenario as local processes (with the recorder unless recording=False); the exit status."""
+    """Run a scenario as local processes (with the recorder unless recording=False, DIR/figures/ unless
+    figures=False); the exit status."""
     scn = load_scenario(scenario)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = out or Path("runs") / f"{scn.name}-{stamp}"
@@ -274,7 +276,7 @@ def run(
     try:
         start_router(launch)
         bus = Bus(BusConfig(endpoint=launch.endpoint, run=run_id))
-        status = _run(launch, bus, quiet, recording)
+        status = _run(launch, bus, quiet, recording, figures)
     except Stopped:
         pass
     finally:
@@ -293,7 +295,7 @@ def run(
     return status
 
 
-def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool) -> int:
+def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool, figures: bool = True) -> int:
     """Start the processes, follow the run, wait for its end, draw the figures; the exit status."""
     events: queue.Queue[tuple[Any, ...]] = queue.Queue()
     run_id, out = launch.run_id, launch.out
@@ -329,8 +331,9 @@ def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool) -> int:
         print("processes that died: " + "; ".join(w.failed), file=sys.stderr, flush=True)
     if not quiet:
         report_losses(out)
-    with launch.guard.held():
-        make_figures(out, launch.scenario_path)
+    if figures:
+        with launch.guard.held():
+            make_figures(out, launch.scenario_path)
     return 1 if w.failed else 0
 
 

@@ -2,7 +2,9 @@
 
 A :class:`ProcSampler` thread reads DIR/run.json (the launcher rewrites it as it starts processes)
 every ``period_s`` and, for each PID, ``/proc/<pid>/stat`` (user + system CPU seconds, and the start
-time that tells a reused PID apart) and ``/proc/<pid>/status`` (VmHWM, the peak resident set). A
+time that tells a reused PID apart; also ``/proc/<pid>/task/<pid>/stat``, the main thread alone, which
+in an agent is the one that steps the MPC, the rest being Zenoh's threads and message decoding) and
+``/proc/<pid>/status`` (VmHWM, the peak resident set). A
 process's final values are those of its last sample before it ended (at most ``period_s`` old; a
 process that has exited but is not reaped yet still shows its final CPU times). The launcher itself
 runs in the calling process: it is sampled as ``launcher`` (its figures include the sampler's).
@@ -31,10 +33,10 @@ def kind_of(name: str) -> str:
     return name if name in KINDS else "other"
 
 
-def read_stat(pid: int) -> tuple[float, int] | None:
-    """(user + system CPU seconds, start time in clock ticks) of a process, or None if it is gone."""
+def read_stat(pid: int, tid: int | None = None) -> tuple[float, int] | None:
+    """(user + system CPU seconds, start time in clock ticks) of a process (or one of its threads)."""
     try:
-        text = Path(f"/proc/{pid}/stat").read_text()
+        text = Path(f"/proc/{pid}/stat" if tid is None else f"/proc/{pid}/task/{tid}/stat").read_text()
     except OSError:
         return None
     rest = text[text.rindex(")") + 2 :].split()  # fields from the 3rd (state) on
@@ -84,6 +86,7 @@ class Track:
     pid: int
     start: int  # /proc start time (clock ticks since boot): a reused PID has another one
     samples: list[tuple[float, float]] = field(default_factory=list)  # (unix s, CPU s)
+    main: list[tuple[float, float]] = field(default_factory=list)  # the same, of its main thread alone
     hwm_kb: int = 0
 
 
@@ -129,6 +132,9 @@ class ProcSampler:
             if tr.start != st[1]:  # the PID now belongs to another process
                 continue
             tr.samples.append((now, st[0]))
+            main = read_stat(pid, pid)  # the main thread (its id is the PID): an agent's MPC steps
+            if main is not None:
+                tr.main.append((now, main[0]))
             tr.hwm_kb = max(tr.hwm_kb, read_hwm_kb(pid) or 0)
 
     def _loop(self) -> None:
@@ -138,7 +144,7 @@ class ProcSampler:
 
 
 def by_kind(tracks: dict[str, Track], t0_unix: float, t1_unix: float) -> dict[str, dict[str, Any]]:
-    """Per kind: processes, CPU share (cores) over [t0, t1] (sum and per process), CPU s, peak RSS."""
+    """Per kind: processes, CPU share (cores) over [t0, t1] (sum, main threads, per process), CPU s, RSS."""
     out: dict[str, dict[str, Any]] = {}
     for tr in tracks.values():
         if not tr.samples:
@@ -148,6 +154,9 @@ def by_kind(tracks: dict[str, Track], t0_unix: float, t1_unix: float) -> dict[st
         )
         k["processes"] += 1
         k["cpu_cores"] += cores_over([(0.0, 0.0), *tr.samples], t0_unix, t1_unix)
+        k["main_thread_cores"] = k.get("main_thread_cores", 0.0) + cores_over(
+            [(0.0, 0.0), *tr.main], t0_unix, t1_unix
+        )
         k["cpu_s_total"] += tr.samples[-1][1]
         k["peak_rss_mb"] = max(k["peak_rss_mb"], tr.hwm_kb / 1024.0)
     for k in out.values():

@@ -8,8 +8,9 @@ through the launcher (router, world, ground station, recorder, one process per a
 - wall seconds per simulated second (the world's ticking, start-up excluded) and the start-up (launch
   to tick 0);
 - CPU share (cores = CPU seconds per wall second over the ticking) and peak RSS (VmHWM) per process
-  kind, sampled from /proc for the PIDs in run.json (uavrelay.tools.bench.procs), and how busy the
-  whole machine was (the rest is other work on the machine: a run "under load");
+  kind (and of the agents' main threads, which step the MPC), sampled from /proc for the PIDs in
+  run.json (uavrelay.tools.bench.procs), and how busy the whole machine was (the rest is other work
+  on the machine: a run "under load");
 - messages and payload bytes per second through the router, counted by a subscriber in the router's
   session (uavrelay.tools.bus_count: the PyPI Zenoh admin space has no counters);
 - the agents' step time, wall and thread CPU, median and p99 (summary.json ``timers_ms``);
@@ -101,7 +102,8 @@ def one_run(scenario: Path, mode: str, duration: float, work: Path) -> dict[str,
     load0 = os.getloadavg()
     t_launch = time.time()
     with counting(out / "bus_counts.json"), ProcSampler(out) as sampler:
-        status = launch_run(scenario, out, mode, 1.0 if mode == "realtime" else None, duration, quiet=True)
+        speed = 1.0 if mode == "realtime" else None
+        status = launch_run(scenario, out, mode, speed, duration, quiet=True, figures=False)
         sampler.sample()
     if status != 0:
         raise RuntimeError(f"the {mode} run of {scenario.name} failed (logs in {out / 'logs'})")
@@ -154,6 +156,8 @@ def rows_of(case: str, runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
         if kind == "agent":
             per = [g["cpu_cores_per_process"] for g in got]
             rows.append(summary(f"{case}/agent (each)", "cpu_cores", "cores", per, processes=n))
+            main = [g.get("main_thread_cores", 0.0) for g in got]
+            rows.append(summary(f"{case}/agent main threads", "cpu_cores", "cores", main, processes=n))
         rows.append(
             summary(f"{case}/{kind}", "peak_rss_mb", "MiB", [g["peak_rss_mb"] for g in got], processes=n)
         )

@@ -11,7 +11,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-KINDS = ("agent", "agent (each)", "world", "ground_station", "recorder", "router")
+KINDS = ("agent", "agent main threads", "agent (each)", "world", "ground_station", "recorder", "router")
 
 
 def _fmt(x: float | None, digits: int = 3) -> str:
@@ -78,7 +78,7 @@ def _table(idx: dict[tuple[str, str, str], dict[str, Any]], mode: str) -> list[s
 def _memory(idx: dict[tuple[str, str, str], dict[str, Any]]) -> list[str]:
     """Peak RSS (VmHWM, MiB) of one process of each kind, per fleet (lockstep runs)."""
     cases = _cases(idx, "lockstep")
-    kinds = [k for k in KINDS if k != "agent (each)"]
+    kinds = [k for k in KINDS if not k.startswith("agent ")]
     lines = ["| fleet | " + " | ".join(f"{k} MiB" for k in kinds) + " |", "|---|" + "---|" * len(kinds)]
     for c in cases:
         lines.append("| " + " | ".join([c, *(_fmt(_med(idx, c, k, "peak_rss_mb")) for k in kinds)]) + " |")
