@@ -19,7 +19,7 @@ export UAVRELAY_RUNS ?= $(CURDIR)/runs
 UP_FILE   = $(if $(filter scenarios/paper_scenario1.toml,$(SCENARIO)),docker-compose.yml,build/compose/$(basename $(notdir $(SCENARIO))).yml)
 UP        = $(COMPOSE) -p uavrelay -f $(UP_FILE)
 
-.PHONY: help setup test run view bench bench-corpus bound report lint golden clean wheelhouse image compose up test-compose
+.PHONY: help setup test run view bench bench-long bench-corpus bound report lint golden clean wheelhouse image compose up test-compose
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -43,11 +43,14 @@ view: $(STAMP)  ## open the newest run's recording (runs/*/recording.rrd) in the
 	if [ -z "$$last" ]; then echo "no run in runs/: make run first" >&2; exit 1; fi; \
 	$(VENV)/bin/uavrelay view "$$last"
 
-BENCHES ?= agreement propagation mpc topology planner run service
+BENCHES ?= agreement propagation mpc topology planner run service scale
 
 bench: $(STAMP)  ## run every benchmark, writing docs/results/<name>.json (BENCHES=... for some)
 	@for b in $(BENCHES); do echo "bench $$b" >&2; \
 	  $(VENV)/bin/uavrelay bench $$b --json --out docs/results/$$b.json >/dev/null || exit 1; done
+
+bench-long: $(STAMP)  ## the 32-UAV corpus scenario for 300 s, lockstep and realtime x1: docs/results/scale_long.json
+	$(VENV)/bin/uavrelay bench scale --long --json --out docs/results/scale_long.json >/dev/null
 
 bound: $(STAMP)  ## placement bound of the scenario corpus: docs/results/bound.json and docs/corpus.md
 	$(VENV)/bin/uavrelay bound --corpus --out docs/results/bound.json --markdown docs/corpus.md
