@@ -5,7 +5,9 @@ a joining one too (as in compose): the world lets it fly from its time, so a joi
 agent's start-up (seconds of imports and terrain, many simulated seconds in lockstep). Each process
 logs to ``DIR/logs/<name>.log``; ``DIR/run.json`` holds the run id, the endpoint and every process's
 PID (also its process group) while the run runs. A recorder (``uavrelay.tools.recorder``) turns the
-bus into ``DIR/recording.rrd``; the world waits for it; ``DIR/figures/`` is drawn at the end.
+bus into ``DIR/recording.rrd``; the world waits for it; ``DIR/figures/`` is drawn at the end. Unless
+``--no-acl``, each process logs in as its role with a credential in ``DIR/creds/`` (deleted at the
+end) and the router enforces the ACL (docs/security.md).
 
 Only the world's end ends a run. An agent that dies (any signal, any time, before or after tick 0) is
 a lost UAV: the launcher says so, tells the world (a ``uav_exited`` event, repeated until the world
@@ -24,6 +26,7 @@ import json
 import math
 import os
 import queue
+import shutil
 import signal
 import socket
 import subprocess
@@ -35,9 +38,10 @@ from pathlib import Path
 from typing import Any
 
 from uavrelay import keys
-from uavrelay.bus import Bus, BusConfig
+from uavrelay.bus import Bus, BusConfig, BusError
 from uavrelay.messages import Event, Tick
 from uavrelay.scenario import Scenario, load_scenario
+from uavrelay.tools.creds import login_file, login_flags, make_creds, router_flags
 from uavrelay.tools.figures import make_figures
 from uavrelay.tools.stopping import SignalStop, Stopped, how
 
@@ -78,12 +82,18 @@ class Launch:
     duration: float
     procs: dict[str, Proc] = field(default_factory=dict)
     guard: SignalStop = field(default_factory=SignalStop)
+    creds: Path | None = None  # the run's credentials (uavrelay creds); None: access control off
+
+    def bus_config(self, role: str = "launcher") -> BusConfig:
+        """The BusConfig of a client of this run with a role's identity."""
+        return BusConfig(endpoint=self.endpoint, run=self.run_id, creds=login_file(self.creds, role))
 
     def spawn(self, name: str, module: str, *extra: str) -> Proc:
         """Start `python -m module` in its own process group, logging to DIR/logs/<name>.log."""
         logs = self.out / "logs"
         logs.mkdir(parents=True, exist_ok=True)
-        cmd = [sys.executable, "-m", module, "--connect", self.endpoint, "--run", self.run_id, *extra]
+        cmd = [sys.executable, "-m", module, "--connect", self.endpoint, "--run", self.run_id]
+        cmd += [*login_flags(self.creds, name), *extra]
         with self.guard.held(), (logs / f"{name}.log").open("ab") as fh:  # no stop between start and note
             popen = subprocess.Popen(
                 cmd, stdout=fh, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
@@ -98,6 +108,7 @@ class Launch:
             "run": self.run_id,
             "endpoint": self.endpoint,
             "launcher": os.getpid(),
+            "creds": self.creds and str(self.creds),
             "pids": {n: p.popen.pid for n, p in self.procs.items()},
         }
         tmp = self.out / f".{RUN_FILE}.tmp"
@@ -132,8 +143,9 @@ def start_router(launch: Launch) -> None:
     logs = launch.out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     with launch.guard.held(), (logs / "router.log").open("ab") as err:
+        cmd = [sys.executable, "-m", "uavrelay.tools.router", "--listen", launch.endpoint]
         p = subprocess.Popen(
-            [sys.executable, "-m", "uavrelay.tools.router", "--listen", launch.endpoint],
+            [*cmd, *router_flags(launch.creds)],
             stdout=subprocess.PIPE,
             stderr=err,
             stdin=subprocess.DEVNULL,
@@ -250,32 +262,28 @@ def run(
     duration: float | None,
     quiet: bool = False,
     recording: bool = True,
+    acl: bool = True,
     figures: bool = True,
 ) -> int:
-    """Run a scenario as local processes (with the recorder unless recording=False, DIR/figures/ unless
-    figures=False); the exit status."""
+    """Run a scenario as processes (recorder unless not recording, ACL unless not acl, DIR/figures/
+    unless not figures); the exit status."""
     scn = load_scenario(scenario)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = out or Path("runs") / f"{scn.name}-{stamp}"
     out.mkdir(parents=True, exist_ok=True)
     run_id = "".join(ch if ch.isalnum() or ch in "_-" else "_" for ch in out.name)[:64] or "run"
     launch = Launch(
-        scn,
-        scenario,
-        out,
-        f"tcp/127.0.0.1:{free_port()}",
-        run_id,
-        mode or scn.clock.mode,
-        speed if speed is not None else scn.clock.speed,
-        duration or scn.duration_s,
-    )
+        scn, scenario, out, f"tcp/127.0.0.1:{free_port()}", run_id, mode or scn.clock.mode,
+        speed if speed is not None else scn.clock.speed, duration or scn.duration_s,
+    )  # fmt: skip
+    launch.creds = make_creds(out / "creds", run_id, [u.id for u in scn.uavs]) if acl else None
     guard = launch.guard
     guard.install()
     status = 1
     bus: Bus | None = None
     try:
         start_router(launch)
-        bus = Bus(BusConfig(endpoint=launch.endpoint, run=run_id))
+        bus = Bus(launch.bus_config())
         status = _run(launch, bus, quiet, recording, figures)
     except Stopped:
         pass
@@ -287,6 +295,8 @@ def run(
             bus.close()
         stop_all(launch, urgent=guard.urgent)
         (out / RUN_FILE).unlink(missing_ok=True)
+        if launch.creds is not None:  # the credentials are of this run only
+            shutil.rmtree(launch.creds, ignore_errors=True)
         guard.restore()
     if guard.signum is not None:
         return 128 + guard.signum
@@ -375,14 +385,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--duration", type=float, default=None, help="simulated seconds")
     p.add_argument("--quiet", action="store_true")
     p.add_argument("--no-recording", action="store_true", help="no Rerun recording (and no figures from it)")
+    p.add_argument("--no-acl", action="store_true", help="access control off: the router admits anyone")
 
 
 def main(args: argparse.Namespace) -> int:
     """Entry of `uavrelay run`."""
     try:
-        return run(
-            args.scenario, args.out, args.mode, args.speed, args.duration, args.quiet, not args.no_recording
-        )
-    except ValueError as exc:
+        flags = (args.quiet, not args.no_recording, not args.no_acl)
+        return run(args.scenario, args.out, args.mode, args.speed, args.duration, *flags)
+    except (ValueError, BusError) as exc:  # a bad scenario, or the launcher's bus refused
         print(f"uavrelay run: error: {exc}", file=sys.stderr)
         return 2
