@@ -39,7 +39,7 @@ _CHECKS: dict[str, Any] = {
     "vec3s": lambda x: isinstance(x, list) and all(_vec3(v) for v in x),
     "ints": lambda x: isinstance(x, list) and all(isinstance(v, int) and not isinstance(v, bool) for v in x),
     "floats": lambda x: isinstance(x, list) and all(_num(v) for v in x),
-    "map": lambda x: isinstance(x, dict) and all(isinstance(k, str) for k in x),
+    "map": lambda x: isinstance(x, dict) and set(map(type, x)) <= {str},  # C speed: a tick holds ~700 links
     "vec3map": lambda x: isinstance(x, dict) and all(isinstance(k, str) and _vec3(v) for k, v in x.items()),
     "list": lambda x: isinstance(x, list),
 }
@@ -135,6 +135,8 @@ class UavReport(Message):
         "topology_version": "int",
         "message": "str",
         "drops": "int",
+        "step_cpu_ms": "float",
+        "solve_cpu_ms": "float",
     }
     uav: int
     k: int
@@ -150,6 +152,8 @@ class UavReport(Message):
     topology_version: int
     message: str = ""
     drops: int = 0
+    step_cpu_ms: float = 0.0  # CPU time (the agent thread's) of the step that step_ms times on the wall
+    solve_cpu_ms: float = 0.0  # CPU time of the QP solve call (solve_ms is PIQP's own wall time)
 
 
 @dataclass(frozen=True)

@@ -55,6 +55,7 @@ class WorldShell:
         self.cfg = bus_config(args)
         self.bus = open_bus(self.cfg, "world")
         self.reports: dict[int, dict[int, UavReport]] = {}
+        self.closed_k = -1  # the newest tick whose reports have been taken (later ones for it are late)
         self.acks: set[int] = set()
         self.alive: set[int] = set()
         self.seen: set[int] = set()  # UAVs whose token has appeared at some time
@@ -311,7 +312,10 @@ class WorldShell:
                     )
             else:
                 next_wall = wall0 + (k + 1) * ts / max(self.speed, 1e-9)
-                self.stop.wait(max(0.0, next_wall - time.monotonic()))
+                ahead_s = next_wall - time.monotonic()
+                if ahead_s < 0:  # this tick's work took longer than its period: the next one is late
+                    self.sim.metrics.late_ticks += 1
+                self.stop.wait(max(0.0, ahead_s))
             with self.cv:
                 got = self.reports.pop(k, {})
                 self.closed_k = k

@@ -1,11 +1,13 @@
 """`uavrelay run SCENARIO`: the router, the world, the ground station and every agent as local processes.
 
-It shows progress, SIGKILLs the agent of a "lost" event at its time and starts a joining agent at its
-time. Each process logs to ``DIR/logs/<name>.log``; ``DIR/run.json`` holds the run id, the endpoint
-and every process's PID (also its process group) while the run runs. A recorder
-(``uavrelay.tools.recorder``) turns the bus into ``DIR/recording.rrd``; the world waits for it;
-``DIR/figures/`` is drawn at the end. Unless ``--no-acl``, each process logs in as its role with a
-credential in ``DIR/creds/`` (deleted at the end) and the router enforces the ACL (docs/security.md).
+It shows progress and SIGKILLs the agent of a "lost" event at its time. Every agent starts at once,
+a joining one too (as in compose): the world lets it fly from its time, so a join never waits for an
+agent's start-up (seconds of imports and terrain, many simulated seconds in lockstep). Each process
+logs to ``DIR/logs/<name>.log``; ``DIR/run.json`` holds the run id, the endpoint and every process's
+PID (also its process group) while the run runs. A recorder (``uavrelay.tools.recorder``) turns the
+bus into ``DIR/recording.rrd``; the world waits for it; ``DIR/figures/`` is drawn at the end. Unless
+``--no-acl``, each process logs in as its role with a credential in ``DIR/creds/`` (deleted at the
+end) and the router enforces the ACL (docs/security.md).
 
 Only the world's end ends a run. An agent that dies (any signal, any time, before or after tick 0) is
 a lost UAV: the launcher says so, tells the world (a ``uav_exited`` event, repeated until the world
@@ -43,7 +45,6 @@ from uavrelay.tools.creds import login_file, login_flags, make_creds, router_fla
 from uavrelay.tools.figures import make_figures
 from uavrelay.tools.stopping import SignalStop, Stopped, how
 
-JOIN_LEAD_S = 3.0  # start a joining agent this much simulated time early (it needs a moment to boot)
 READY_TIMEOUT_S = 60.0
 FINISH_WAIT_S = 20.0  # after the world's end, how long (wall) the others may take to end by themselves
 STOP_WAIT_S = 20.0  # after SIGTERM, how long (wall) a child may take to end before SIGKILL
@@ -217,10 +218,9 @@ def tell_world(launch: Launch, bus: Bus, w: Watch) -> None:
 
 
 def supervise(launch: Launch, bus: Bus, events: queue.Queue[tuple[Any, ...]], quiet: bool) -> Watch:
-    """Follow the run until the world ends: scheduled losses and joins, progress, deaths."""
+    """Follow the run until the world ends: scheduled losses, progress, deaths."""
     scn = launch.scn
     lost = {e.uav: e.t_s for e in scn.events if e.kind == "uav_lost"}
-    joins = {u.id: u.start_t_s for u in scn.uavs if u.start_t_s > 0}
     w = Watch()
     last_print = -1e9
     while launch.procs["world"].popen.poll() is None:
@@ -245,9 +245,6 @@ def supervise(launch: Launch, bus: Bus, events: queue.Queue[tuple[Any, ...]], qu
                 if w.t_s >= t_l and p is not None and not p.killed_on_purpose and p.popen.poll() is None:
                     p.killed_on_purpose = True
                     launch.kill(p.name)
-            for join_id, t_j in joins.items():
-                if w.t_s >= t_j - JOIN_LEAD_S and f"uav{join_id}" not in launch.procs:
-                    launch.spawn(f"uav{join_id}", "agents", *launch.common(), "--uav", str(join_id))
             if not quiet and w.t_s - last_print >= 30.0:
                 last_print = w.t_s
                 print(f"  t={w.t_s:6.1f} s / {launch.duration:.0f} s", flush=True)
@@ -265,8 +262,10 @@ def run(
     quiet: bool = False,
     recording: bool = True,
     acl: bool = True,
+    figures: bool = True,
 ) -> int:
-    """Run a scenario as processes (recorder unless not recording, ACL unless not acl); the exit status."""
+    """Run a scenario as processes (recorder unless not recording, ACL unless not acl, DIR/figures/
+    unless not figures); the exit status."""
     scn = load_scenario(scenario)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     out = out or Path("runs") / f"{scn.name}-{stamp}"
@@ -284,7 +283,7 @@ def run(
     try:
         start_router(launch)
         bus = Bus(launch.bus_config())
-        status = _run(launch, bus, quiet, recording)
+        status = _run(launch, bus, quiet, recording, figures)
     except Stopped:
         pass
     finally:
@@ -305,7 +304,7 @@ def run(
     return status
 
 
-def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool) -> int:
+def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool, figures: bool = True) -> int:
     """Start the processes, follow the run, wait for its end, draw the figures; the exit status."""
     events: queue.Queue[tuple[Any, ...]] = queue.Queue()
     run_id, out = launch.run_id, launch.out
@@ -318,9 +317,8 @@ def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool) -> int:
         launch.spawn("recorder", "uavrelay.tools.recorder", *launch.common(), "--out", str(out))
     launch.spawn("world", "world", *launch.common(), *world_flags)
     launch.spawn("ground_station", "ground_station", *launch.common())
-    for u in launch.scn.uavs:
-        if u.start_t_s <= 0:
-            launch.spawn(f"uav{u.id}", "agents", *launch.common(), "--uav", str(u.id))
+    for u in launch.scn.uavs:  # a joining UAV's agent too: it waits for its time (the world decides)
+        launch.spawn(f"uav{u.id}", "agents", *launch.common(), "--uav", str(u.id))
     w = supervise(launch, bus, events, quiet)
     code = launch.procs["world"].popen.wait()
     if code != 0:
@@ -342,8 +340,9 @@ def _run(launch: Launch, bus: Bus, quiet: bool, recording: bool) -> int:
         print("processes that died: " + "; ".join(w.failed), file=sys.stderr, flush=True)
     if not quiet:
         report_losses(out)
-    with launch.guard.held():
-        make_figures(out, launch.scenario_path)
+    if figures:
+        with launch.guard.held():
+            make_figures(out, launch.scenario_path)
     return 1 if w.failed else 0
 
 

@@ -28,6 +28,7 @@ from uavrelay import keys
 from uavrelay.bus import DEFAULT_ENDPOINT, BusError, open_router
 from uavrelay.messages import MessageError, Tick, decode
 from uavrelay.runtime import setup_logging
+from uavrelay.tools.bus_count import ENV, counter_for
 
 
 class RunWatch:
@@ -87,6 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument(
         "--linger-s", type=float, default=30.0, help="with --run: wall seconds after the final tick"
     )
+    p.add_argument("--count-out", default=None, help=f"count messages and bytes into this JSON (or ${ENV})")
     args = p.parse_args(argv)
     log = setup_logging("router")
     stop = threading.Event()
@@ -98,6 +100,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"router: error: {str(exc).split(' at /')[0]}", file=sys.stderr)
         return 2
     watch = RunWatch(session, args.run, stop) if args.run else None
+    counter = counter_for(session, args.count_out)  # uavrelay.tools.bus_count
     links = "".join(f", linked to {e}" for e in args.connect)
     log.info("listening on %s%s, access control %s", args.listen, links, "on" if args.auth else "off")
     print("ready", flush=True)
@@ -109,6 +112,8 @@ def main(argv: list[str] | None = None) -> int:
             break
     if watch is not None and watch.final_at is not None:
         log.info("run %s is over: closing", args.run)
+    if counter is not None:
+        counter.close()
     session.close()
     return 0
 
