@@ -88,10 +88,15 @@ def counting(path: Path) -> Iterator[None]:
 
 
 def _rates(counts: dict[str, Any], t0: float, t1: float) -> tuple[float, float, float, float]:
-    """(messages, bytes) counted over [t0, t1], and their rates per wall second."""
+    """(messages, bytes) counted from t0 to the router's final totals, and their rates per wall second.
+
+    The totals the router writes as it closes (after the run's last tick) are the end, not the sample
+    at t1: a loaded router's callbacks lag its clock, so a sample at t1 misses messages routed before
+    t1. The few messages after the last tick (the processes' goodbyes) are counted with the run.
+    """
     s = np.asarray(counts.get("samples") or [[t0, 0, 0]], dtype=np.float64)
-    msgs = float(np.interp(t1, s[:, 0], s[:, 1]) - np.interp(t0, s[:, 0], s[:, 1]))
-    size = float(np.interp(t1, s[:, 0], s[:, 2]) - np.interp(t0, s[:, 0], s[:, 2]))
+    msgs = float(counts.get("messages", s[-1, 1])) - float(np.interp(t0, s[:, 0], s[:, 1]))
+    size = float(counts.get("bytes", s[-1, 2])) - float(np.interp(t0, s[:, 0], s[:, 2]))
     span = max(t1 - t0, 1e-9)
     return msgs, size, msgs / span, size / span
 
