@@ -105,13 +105,24 @@ class MeshCompose(Compose):
         return {by_mac.get(v.pop("mac"), iface): v for iface, v in json.loads(p.stdout).items()}
 
     def routers(self) -> list[dict[str, Any]]:
-        """The mesh as Zenoh's admin space shows it: `uavrelay routers --json` inside router-a."""
+        """The mesh as Zenoh's admin space shows it: `uavrelay routers --json` inside router-a, as the
+        operator (the launcher's login, from router A's users.txt: its only credential volume)."""
         cmd = ["python", "-m", "uavrelay.tools.cli", "routers", "--connect", "tcp/127.0.0.1:7447", "--json"]
+        cmd += ["--creds", "/tmp/launcher.json"]
         p = subprocess.run(
-            ["docker", "exec", self.ids["router-a"], *cmd], capture_output=True, text=True, timeout=120
+            ["docker", "exec", self.ids["router-a"], "sh", "-c", f"{_LAUNCHER_LOGIN} && {' '.join(cmd)}"],
+            capture_output=True,
+            text=True,
+            timeout=120,
         )
         assert p.returncode == 0, p.stderr
         return list(json.loads(p.stdout))
+
+
+_LAUNCHER_LOGIN = (
+    "python -c \"import json; u = dict(l.strip().split(':', 1) for l in open('/creds/router/users.txt')); "
+    "open('/tmp/launcher.json', 'w').write(json.dumps({'user': 'launcher', 'password': u['launcher']}))\""
+)
 
 
 def load_line(name: str, traffic: dict[str, dict[str, int]] | None) -> str:

@@ -23,6 +23,15 @@ import zenoh
 from uavrelay import keys
 
 WORLD, GS, RECORDER, LAUNCHER = "world", "ground_station", "recorder", "launcher"
+ROUTER_B = "router_b"  # the username router B logs in to router A with (two hosts, docs/mesh.md)
+# Router A's fixed Zenoh id: the accepting side of a router link presents no username, so router B's
+# ACL can name its link to router A only by router A's id.
+ROUTER_A_ZID = "a1a1a1a1a1a1a1a1a1a1a1a1a1a1a1a1"
+ADMIN_ROUTERS = "@/*/router/**"  # the routers' admin space, which the launcher may query
+_EVERY_MESSAGE = [
+    "put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",
+    "liveliness_token", "declare_liveliness_subscriber", "liveliness_query",
+]  # fmt: skip
 
 
 def uav_role(uav: int) -> str:
@@ -130,6 +139,20 @@ def acl_config(run: str, uav_ids: Iterable[int]) -> dict[str, Any]:
             ids.append(rid)
         if ids:
             policies.append({"id": f"{role}-policy", "rules": ids, "subjects": [role]})
+    # the operator may read the routers' admin space (`uavrelay routers`: the mesh, docs/mesh.md)
+    for message, flow in (("query", "ingress"), ("reply", "egress")):
+        rules.append(
+            {
+                "id": f"{LAUNCHER}-admin-{flow}-{message}",
+                "messages": [message],
+                "flows": [flow],
+                "permission": "allow",
+                "key_exprs": [ADMIN_ROUTERS],
+            }
+        )
+        policies.append(
+            {"id": f"{LAUNCHER}-admin-{message}", "rules": [rules[-1]["id"]], "subjects": [LAUNCHER]}
+        )
     return {
         "enabled": True,
         "default_permission": "deny",
@@ -137,6 +160,33 @@ def acl_config(run: str, uav_ids: Iterable[int]) -> dict[str, Any]:
         "subjects": [{"id": role, "usernames": [role]} for role in roles(uav_list)],
         "policies": policies,
     }
+
+
+def _with_link(acl: dict[str, Any], run: str, sid: str, subject: dict[str, list[str]]) -> dict[str, Any]:
+    """acl plus one subject allowed every message both ways on every key of the run and the routers'
+    admin space (a router link)."""
+    rule = {
+        "id": f"{sid}-link",
+        "messages": _EVERY_MESSAGE,
+        "flows": ["ingress", "egress"],
+        "permission": "allow",
+        "key_exprs": [keys.everything(run), ADMIN_ROUTERS],
+    }
+    return {
+        **acl,
+        "rules": [*acl["rules"], rule],
+        "subjects": [*acl["subjects"], {"id": sid, **subject}],
+        "policies": [*acl["policies"], {"id": f"{sid}-policy", "rules": [rule["id"]], "subjects": [sid]}],
+    }
+
+
+def mesh_acls(run: str, uav_ids: Iterable[int]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ACLs of router A and router B of a two-host run: each that of one router, plus the link to the
+    other router allowed everything of the run (router A knows router B by its username ``router_b``,
+    router B knows router A by its Zenoh id): a client's rules are enforced by its own host's router."""
+    acl = acl_config(run, uav_ids)
+    a = _with_link(acl, run, ROUTER_B, {"usernames": [ROUTER_B]})
+    return a, _with_link(acl, run, "router_a", {"zids": [ROUTER_A_ZID]})
 
 
 def _via(g: Grant, table: list[Grant], short: Callable[[str], str]) -> str:

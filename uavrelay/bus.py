@@ -112,15 +112,26 @@ def router_config(endpoint: str, lease_ms: int = 1000, connect: list[str] | None
 
 
 def open_router(
-    endpoint: str, lease_ms: int = 1000, auth: Path | None = None, connect: list[str] | None = None
+    endpoint: str,
+    lease_ms: int = 1000,
+    auth: Path | None = None,
+    connect: list[str] | None = None,
+    login: tuple[str, str] | None = None,
+    zid: str | None = None,
 ) -> zenoh.Session:
     """A Zenoh router listening on endpoint (and linked to the routers in connect), opened by our own
     code (no external binary).
 
     With an auth folder (`uavrelay creds`' ``router/``) it admits only the users of its dictionary and
-    enforces its ACL (``transport/auth/usrpwd/dictionary_file``, ``access_control``).
+    enforces its ACL (``transport/auth/usrpwd/dictionary_file``, ``access_control``). With a login it
+    gives that user and password to the routers it connects to; zid fixes its Zenoh id (hex).
     """
     c = router_config(endpoint, lease_ms, connect)
+    if zid is not None:
+        c.insert_json5("id", json.dumps(zid))
+    if login is not None:
+        c.insert_json5("transport/auth/usrpwd/user", json.dumps(login[0]))
+        c.insert_json5("transport/auth/usrpwd/password", json.dumps(login[1]))
     if auth is not None:
         try:
             acl = json.loads((auth / ACL_FILE).read_text())

@@ -22,7 +22,7 @@ import secrets
 import sys
 from pathlib import Path
 
-from uavrelay.acl import acl_config, roles
+from uavrelay.acl import ROUTER_B, acl_config, mesh_acls, roles
 from uavrelay.bus import ACL_FILE, USERS_FILE
 from uavrelay.scenario import load_scenario
 
@@ -48,15 +48,20 @@ def _private_dir(path: Path) -> Path:
     return path
 
 
-def make_creds(out: Path, run: str, uav_ids: list[int]) -> Path:
-    """Write a run's credentials and router config into out; returns out."""
-    table = roles(uav_ids)
-    acl = acl_config(run, uav_ids)  # first: a bad run id fails before anything is written
+def make_creds(out: Path, run: str, uav_ids: list[int], hosts: int = 1) -> Path:
+    """Write a run's credentials and router config into out; returns out. With hosts=2 (docs/mesh.md)
+    also router B's folder ``router_b/``: its own users.txt and acl.json, and the login.json it gives
+    router A, whose users and ACL then admit it (`uavrelay.acl.mesh_acls`)."""
+    table = roles(uav_ids) + ([ROUTER_B] if hosts == 2 else [])
+    # first: a bad run id fails before anything is written
+    acls = mesh_acls(run, uav_ids) if hosts == 2 else (acl_config(run, uav_ids),)
     passwords = {role: secrets.token_urlsafe(24) for role in table}
+    users = "".join(f"{r}:{p}\n" for r, p in passwords.items())
     _private_dir(out)
-    router = _private_dir(out / ROUTER)
-    _write_private(router / ACL_FILE, json.dumps(acl, indent=1) + "\n")
-    _write_private(router / USERS_FILE, "".join(f"{r}:{p}\n" for r, p in passwords.items()))
+    for folder, acl in zip([ROUTER, ROUTER_B], acls, strict=False):
+        router = _private_dir(out / folder)
+        _write_private(router / ACL_FILE, json.dumps(acl, indent=1) + "\n")
+        _write_private(router / USERS_FILE, users)
     for role, password in passwords.items():
         login = _private_dir(out / role) / LOGIN_FILE
         _write_private(login, json.dumps({"user": role, "password": password}) + "\n")
@@ -87,6 +92,8 @@ def compose_flags(role: str) -> list[str]:
     """The command-line flags of a role's container that point it at its own credential."""
     if role == ROUTER:
         return ["--auth", f"{IN_CREDS}/{ROUTER}"]
+    if role == ROUTER_B:  # router B of two hosts: its own users and ACL, and its login to router A
+        return ["--auth", f"{IN_CREDS}/{ROUTER_B}", "--creds", f"{IN_CREDS}/{ROUTER_B}/{LOGIN_FILE}"]
     return ["--creds", f"{IN_CREDS}/{role}/{LOGIN_FILE}"]
 
 
@@ -98,7 +105,7 @@ def compose_volumes(role: str, base: list[str]) -> list[str]:
 
 def compose_creds_service(head: list[str], command: str, base: list[str], roles: list[str]) -> list[str]:
     """The one-shot ``creds`` service: head (image lines), its command (YAML), the base volumes (quoted)
-    and every role's volume, read-write."""
+    and every role's volume, read-write (roles may hold ``router_b``: its folder is a volume too)."""
     mounts = [f'"{volume(r)}:{IN_CREDS}/{r}"' for r in [ROUTER, *roles]]
     return [
         "  # makes every role's credential at each `up` into that role's own volume, then exits",
@@ -120,6 +127,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", type=Path)
     p.add_argument("--out", type=Path, required=True, help="folder to write (creds/, say; never commit it)")
     p.add_argument("--run", default=None, help="run id the ACL is for (default: the scenario's name)")
+    p.add_argument("--hosts", type=int, choices=(1, 2), default=1, help="2: also router B's (docs/mesh.md)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -127,7 +135,7 @@ def main(args: argparse.Namespace) -> int:
     try:
         scn = load_scenario(args.scenario)
         uavs = [u.id for u in scn.uavs]
-        make_creds(args.out, args.run or scn.name, uavs)
+        make_creds(args.out, args.run or scn.name, uavs, args.hosts)
     except (ValueError, OSError) as exc:
         print(f"uavrelay creds: error: {exc}", file=sys.stderr)
         return 2

@@ -10,7 +10,9 @@ and enforces DIR/acl.json (docs/security.md).
 With ``--connect tcp/HOST:PORT`` (repeatable) it also links to other routers, router to router: a mesh
 of hosts, each with its own router and its processes as clients of it (``uavrelay compose --hosts 2``,
 docs/mesh.md). The link is retried until it holds and again whenever it drops, so either router may
-start, die or restart first; data, queries and liveliness tokens cross it both ways.
+start, die or restart first; data, queries and liveliness tokens cross it both ways. Under access
+control the connecting router logs in with ``--creds FILE`` (a login.json) and the other is known by
+its fixed Zenoh id (``--zid``), as `uavrelay.acl.mesh_acls` expects.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from pathlib import Path
 import zenoh
 
 from uavrelay import keys
-from uavrelay.bus import DEFAULT_ENDPOINT, BusError, open_router
+from uavrelay.bus import DEFAULT_ENDPOINT, BusError, open_router, read_login
 from uavrelay.messages import MessageError, Tick, decode
 from uavrelay.runtime import setup_logging
 
@@ -84,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--lease-ms", type=int, default=1000)
     p.add_argument("--run", default=None, help="end when this run is over (compose)")
     p.add_argument("--auth", type=Path, default=None, help="users.txt + acl.json folder: access control on")
+    p.add_argument("--creds", default=None, help="login.json this router gives the routers it connects to")
+    p.add_argument("--zid", default=None, help="this router's Zenoh id (hex): another router's ACL names it")
     p.add_argument(
         "--linger-s", type=float, default=30.0, help="with --run: wall seconds after the final tick"
     )
@@ -93,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
     try:
-        session = open_router(args.listen, args.lease_ms, args.auth, args.connect or None)
+        login = read_login(args.creds) if args.creds else None
+        session = open_router(args.listen, args.lease_ms, args.auth, args.connect or None, login, args.zid)
     except (BusError, zenoh.ZError) as exc:
         print(f"router: error: {str(exc).split(' at /')[0]}", file=sys.stderr)
         return 2

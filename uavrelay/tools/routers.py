@@ -19,7 +19,7 @@ from typing import Any
 
 import zenoh
 
-from uavrelay.bus import DEFAULT_ENDPOINT, _config
+from uavrelay.bus import DEFAULT_ENDPOINT, BusError, _config, read_login
 
 _SAMPLE = re.compile(r"^([a-zA-Z_:][a-zA-Z0-9_:]*)(\{[^}]*\})?\s+([-+0-9.eE]+|NaN|[+-]Inf)\s*$")
 
@@ -84,12 +84,19 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--connect", default=DEFAULT_ENDPOINT, help="any router of the mesh (tcp/HOST:PORT)")
     p.add_argument("--timeout-s", type=float, default=5.0, help="how long each query waits for replies")
     p.add_argument("--json", action="store_true", help="one JSON list instead of one line per router")
+    p.add_argument(
+        "--creds", default=None, help="the launcher's login.json, under access control (docs/security.md)"
+    )
 
 
 def main(args: argparse.Namespace) -> int:
     """Entry of `uavrelay routers`: 0 with at least one router, 2 when none answers."""
     try:
-        session = zenoh.open(_config("client", 1000, connect=[args.connect]))
+        login = read_login(args.creds) if args.creds else None
+        session = zenoh.open(_config("client", 1000, connect=[args.connect], login=login))
+    except BusError as exc:
+        print(f"uavrelay routers: error: {exc}", file=sys.stderr)
+        return 2
     except zenoh.ZError:
         print(f"uavrelay routers: error: no Zenoh router answers at {args.connect}", file=sys.stderr)
         return 2
