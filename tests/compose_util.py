@@ -42,25 +42,55 @@ def docker(*args: str, timeout_s: float = 60.0, check: bool = True) -> str:
     return p.stdout
 
 
-def bus_flags(run: str, endpoint: str = "tcp/router:7447") -> list[str]:
-    """The transport flags every service's command takes (as compose.py writes them)."""
-    return ["--connect", endpoint, "--run", run]
+def generated_command(service: str, compose_file: Path = ROOT / "docker-compose.yml") -> list[str]:
+    """A service's command as the generated compose file has it (its ``command: [...]`` flow sequence of
+    JSON strings), with its credential flags and ``${UAVRELAY_...}`` variables, which compose fills in."""
+    lines = compose_file.read_text().splitlines()
+    start = lines.index(f"  {service}:")
+    for i in range(start + 1, len(lines)):
+        if lines[i].startswith("  ") and not lines[i].startswith("   "):
+            break  # the next service: this one has no command
+        if lines[i].startswith("    command: ["):
+            text = lines[i].removeprefix("    command: ")
+            for more in lines[i + 1 :]:
+                try:
+                    return [str(x) for x in json.loads(text)]
+                except ValueError:
+                    text += more
+    raise AssertionError(f"no command of service {service} in {compose_file}")
+
+
+def with_flags(cmd: list[str], **values: str) -> list[str]:
+    """cmd with flags set (``scenario="x"`` sets ``--scenario x``): a value replaced where the flag is,
+    else the flag appended."""
+    out = list(cmd)
+    for name, value in values.items():
+        flag = "--" + name.replace("_", "-")
+        if flag in out:
+            out[out.index(flag) + 1] = value
+        else:
+            out += [flag, value]
+    return out
 
 
 def world_command(run: str, speed: float, duration_s: float, scenario: str = SCENARIO) -> list[str]:
     """The world's command of the committed file with a duration of the test's."""
-    return [
-        "python", "-m", "world", "--scenario", scenario, *bus_flags(run), "--out", f"/runs/{run}",
-        "--mode", "realtime", "--speed", str(speed), "--wait-recorder", "--duration", str(duration_s),
-    ]  # fmt: skip
+    cmd = generated_command("world")
+    return with_flags(cmd, scenario=scenario, run=run, speed=str(speed), duration=str(duration_s))
 
 
 def agent_command(
     run: str, uav: int, *extra: str, endpoint: str = "tcp/router:7447", scenario: str = SCENARIO
 ) -> list[str]:
-    """An agent's command of the committed file, with extra flags."""
-    flags = [*bus_flags(run, endpoint), "--uav", str(uav), *extra]
-    return ["python", "-m", "agents", "--scenario", scenario, *flags]
+    """An agent's command of the committed file (its credential included), with extra flags."""
+    cmd = with_flags(generated_command(f"uav-{uav}"), scenario=scenario, run=run, connect=endpoint)
+    return [*cmd, *extra]
+
+
+def service_command(service: str, run: str, scenario: str = SCENARIO, **values: str) -> list[str]:
+    """Any service's command of the committed file with its run, its scenario and other flags set."""
+    cmd = generated_command(service)
+    return with_flags(cmd, run=run, **({"scenario": scenario} if "--scenario" in cmd else {}), **values)
 
 
 def maxflow_scenario(folder: Path) -> dict[str, Any]:
@@ -289,32 +319,51 @@ class DelayProxy:
         self.thread.join(timeout=10)
 
 
-def round_trip_s(endpoint: str, n: int = 10) -> float:
-    """The median time of a put from one session to reach another, both clients through endpoint (a put
-    is delivered to a session's own subscribers locally, so two sessions: out and back through it)."""
+def launcher_login(p: Project, folder: Path) -> str:
+    """A login.json of the run's ``launcher`` role (the operator: it may read the ticks), from the router's
+    users.txt (its credential volume): the probe's credential. Its path."""
+    users = docker("exec", p.ids["router"], "cat", "/creds/router/users.txt")
+    password = dict(line.split(":", 1) for line in users.split())["launcher"]
+    path = folder / "launcher.json"
+    path.write_text(json.dumps({"user": "launcher", "password": password}))
+    return str(path)
+
+
+def tick_lag_s(direct: str, proxied: str, run: str, creds: str, n: int = 10) -> float:
+    """The median lag of the world's ticks through the proxy behind the same ticks straight from the
+    router: two sessions of the launcher (under access control it may read ``world/tick``), one at
+    `direct` (the router), one at `proxied` (the proxy to it). A tick leaves the router once to each;
+    the proxied one is held for the proxy's delay on its way out."""
+    from uavrelay import keys
     from uavrelay.bus import Bus, BusConfig
 
-    tx, rx = Bus(BusConfig(endpoint=endpoint)), Bus(BusConfig(endpoint=endpoint))
-    got = threading.Event()
-    sub = rx.session.declare_subscriber("uavrelay/probe/rtt", lambda _s: got.set())
-    times = []
+    seen: dict[str, dict[bytes, float]] = {"direct": {}, "proxied": {}}
+    lock = threading.Lock()
+    buses = [Bus(BusConfig(endpoint=e, run=run, creds=creds)) for e in (direct, proxied)]
+
+    def note(which: str) -> Callable[[Any], None]:
+        def on(sample: Any) -> None:
+            with lock:
+                seen[which].setdefault(sample.payload.to_bytes(), time.monotonic())
+
+        return on
+
+    subs = [b.session.declare_subscriber(keys.tick(run), note(w)) for b, w in zip(buses, seen, strict=True)]
     try:
-        deadline = time.monotonic() + 10.0
-        while not got.is_set():  # until the subscription's declaration has reached the router
-            assert time.monotonic() < deadline, "no echo through the proxy"
-            tx.session.put("uavrelay/probe/rtt", b"x")
-            got.wait(0.2)
-        for _ in range(n):
-            got.clear()
-            t0 = time.monotonic()
-            tx.session.put("uavrelay/probe/rtt", b"x")
-            assert got.wait(10.0), "no echo through the proxy"
-            times.append(time.monotonic() - t0)
+        deadline = time.monotonic() + 120.0
+        while True:
+            with lock:
+                both = [t for t in seen["proxied"] if t in seen["direct"]]
+                lags = [seen["proxied"][t] - seen["direct"][t] for t in both]
+            if len(lags) >= n:
+                return sorted(lags)[len(lags) // 2]
+            assert time.monotonic() < deadline, f"only {len(lags)} ticks seen both ways: {seen}"
+            time.sleep(0.1)  # polling the callbacks' record, bounded by the deadline above
     finally:
-        sub.undeclare()
-        tx.close()
-        rx.close()
-    return sorted(times)[len(times) // 2]
+        for sub in subs:
+            sub.undeclare()
+        for b in buses:
+            b.close()
 
 
 def events(summary: dict[str, Any], kind: str, uav: int) -> list[dict[str, Any]]:

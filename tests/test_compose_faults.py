@@ -37,9 +37,11 @@ from compose_util import (
     drop_packets,
     dropped_packets,
     events,
+    launcher_login,
     maxflow_scenario,
     need_nsenter,
-    round_trip_s,
+    service_command,
+    tick_lag_s,
     world_command,
 )
 from test_recording import sim_times
@@ -76,12 +78,11 @@ def test_cut_off_agent_restarted_ground_station_and_router(tmp_path: Path) -> No
     run = f"faults-{os.getpid()}"
     mount = maxflow_scenario(tmp_path / "faults")  # the ground station plans at once (no warm-up)
     scn = "/faults/paper_scenario1.toml"
-    bus = ["--connect", "tcp/router:7447", "--run", run]
-    recorder = ["python", "-m", "uavrelay.tools.recorder", "--scenario", scn, *bus, "--out", f"/runs/{run}"]
+    # the generated file's commands (credentials included: access control is on), the scenario moved
     services: dict[str, Any] = {
         "world": {"command": world_command(run, speed, 3600.0, scn), **mount},  # ended by the test (SIGTERM)
-        "ground-station": {"command": ["python", "-m", "ground_station", "--scenario", scn, *bus], **mount},
-        "recorder": {"command": recorder, **mount},
+        "ground-station": {"command": service_command("ground-station", run, scn), **mount},
+        "recorder": {"command": service_command("recorder", run, scn, out=f"/runs/{run}"), **mount},
         **{f"uav-{u}": {"command": agent_command(run, u, scenario=scn), **mount} for u in range(1, 5)},
     }
     p = Project(f"uavrelay-faults-{os.getpid()}", tmp_path, run, speed, services)
@@ -197,9 +198,8 @@ def test_lossy_slow_link_of_one_agent(tmp_path: Path) -> None:
     holder: dict[str, Project] = {}
     proxy = DelayProxy(lambda: (holder["p"].ip("router"), 7447), delay_s)
     endpoint = f"tcp/proxyhost:{proxy.port}"
-    router = ["python", "-m", "uavrelay.tools.router", "--listen", "tcp/0.0.0.0:7447", "--run", run]
-    services = {
-        "router": {"command": [*router, "--lease-ms", str(lease_ms)]},  # how long the agent waits for it
+    services = {  # the generated file's commands, credentials and access control included
+        "router": {"command": service_command("router", run, lease_ms=str(lease_ms))},  # the agent's wait
         "world": {"command": world_command(run, speed, 120.0)},
         f"uav-{uav}": {
             "command": agent_command(run, uav, "--lease-ms", str(lease_ms), endpoint=endpoint),
@@ -211,21 +211,24 @@ def test_lossy_slow_link_of_one_agent(tmp_path: Path) -> None:
         p.up()
         drop_packets(p.pid(f"uav-{uav}"), loss)
         p.wait_log("world", "t=0 s ", START_S)
-        rtt = round_trip_s(f"tcp/127.0.0.1:{proxy.port}")
+        direct, proxied = f"tcp/{p.ip('router')}:7447", f"tcp/127.0.0.1:{proxy.port}"
+        lag = tick_lag_s(direct, proxied, run, launcher_login(p, tmp_path))
         p.wait_log("world", "t=90 s ", 60.0)
         dropped = dropped_packets(p.pid(f"uav-{uav}"))  # while its network namespace exists
         codes = p.wait_all(120.0)
         assert codes == dict.fromkeys(codes, 0), codes
         s = json.loads((p.out / "summary.json").read_text())
         assert not events(s, "uav_lost", uav), s["events"]
-        assert rtt >= 2 * delay_s, rtt  # into the router and out again through the proxy, each way delayed
-        assert proxy.connections >= 3, proxy.connections  # the agent's and the probe's two
+        # the world's ticks through the proxy come the proxy's delay after the same ticks straight from the
+        # router (one way out of it; the median of ten, less 10 % for the two sessions' scheduling jitter)
+        assert lag >= 0.9 * delay_s, lag
+        assert proxy.connections >= 2, proxy.connections  # the agent's and the probe's
         assert dropped["INPUT"] > 0 and dropped["OUTPUT"] > 0, dropped
         assert max(s["hard_violations"].values()) <= 1e-6, s["hard_violations"]
         own = s["reports_by_uav"].get(str(uav), {})
         assert own.get("missed", 0) + own.get("late", 0) > 0, s["reports_by_uav"]  # the link shows, counted
         print(
-            f"\nlossy link of UAV {uav}: round trip {rtt * 1e3:.0f} ms through the proxy, drops {dropped}, "
+            f"\nlossy link of UAV {uav}: ticks {lag * 1e3:.0f} ms later through the proxy, drops {dropped}, "
             f"longest silence {proxy.max_gap_s:.2f} s, reports missed / late by UAV "
             f"{s['reports_by_uav']}, breaches {s['command_breaches']['by_uav']}"
         )

@@ -13,9 +13,10 @@ import sys
 import time
 from pathlib import Path
 
-from test_compose_file import command, services
+from test_compose_file import command, creds_mounts, services
 
 from uavrelay import keys
+from uavrelay.acl import ROUTER_A_ZID
 from uavrelay.bus import Bus, BusConfig
 from uavrelay.tools.compose import render
 from uavrelay.tools.launcher import free_port
@@ -47,7 +48,15 @@ def test_two_hosts_each_with_its_own_router_and_the_routers_linked() -> None:
     assert "compose_mesh.py" in text.splitlines()[1]
     svc = services(text)
     assert sorted(svc) == sorted(
-        ["router-a", "router-b", "world", "ground-station", "recorder", "uav-1", "uav-2", "uav-3", "uav-4"]
+        [
+            "creds",
+            "router-a",
+            "router-b",
+            "world",
+            "ground-station",
+            "recorder",
+            *(f"uav-{i}" for i in range(1, 5)),
+        ]
     )
     assert "\nnetworks:\n  host-a: {}\n  host-b: {}\n  backbone: {}\n" in text
     assert networks(svc["router-a"]) == ["host-a", "backbone"]
@@ -58,7 +67,7 @@ def test_two_hosts_each_with_its_own_router_and_the_routers_linked() -> None:
     assert anchor_networks(text, "a") == ["host-a"] and anchor_networks(text, "b") == ["host-b"]
     on_b = {"uav-2", "uav-4"}
     for name, block in svc.items():
-        if name.startswith("router-"):
+        if name.startswith("router-") or name == "creds":
             continue
         host = "b" if name in on_b else "a"
         assert f"<<: *host-{host}" in block, name
@@ -68,6 +77,36 @@ def test_two_hosts_each_with_its_own_router_and_the_routers_linked() -> None:
     world = command(svc["world"])
     assert world[world.index("--duration") + 1] == "${UAVRELAY_DURATION:-300}"
     assert "# UAV 4 on host B; lost at t = 120 s" in text
+
+
+def test_two_hosts_under_access_control_each_container_with_its_own_credential() -> None:
+    text = render(SCENARIO1, ROOT / "build" / "mesh.yml", hosts=2)
+    svc = services(text)
+    roles = {"router-a": "router", "router-b": "router_b", "world": "world"}
+    roles |= {"ground-station": "ground_station", "recorder": "recorder"}
+    roles |= {f"uav-{i}": f"uav{i}" for i in range(1, 5)}
+    for name, role in roles.items():
+        assert creds_mounts(svc[name]) == [f"creds-{role.replace('_', '-')}:/creds/{role}:ro"], name
+        cmd = command(svc[name])
+        if name.startswith("uav-") or name in ("world", "ground-station", "recorder"):
+            assert cmd[cmd.index("--creds") + 1] == f"/creds/{role}/login.json", name
+    anchors = text.split("\nservices:\n", 1)[0]  # every process waits for the credentials: both anchors
+    assert anchors.count("    creds:\n      condition: service_completed_successfully\n") == 2
+    for name in ("router-a", "router-b"):  # and both routers
+        assert "      creds:\n        condition: service_completed_successfully" in svc[name], name
+    ra, rb = command(svc["router-a"]), command(svc["router-b"])
+    assert ra[ra.index("--auth") + 1] == "/creds/router" and ra[ra.index("--zid") + 1] == ROUTER_A_ZID
+    assert rb[rb.index("--auth") + 1] == "/creds/router_b"
+    assert rb[rb.index("--creds") + 1] == "/creds/router_b/login.json"  # its login to router A
+    made = command(svc["creds"])
+    assert made[:3] == ["python", "-m", "uavrelay.tools.creds"] and made[-2:] == ["--hosts", "2"]
+    assert "    network_mode: none" in svc["creds"]
+    every = sorted(creds_mounts(svc["creds"]))
+    assert every == sorted(m.removesuffix(":ro") for n in roles for m in creds_mounts(svc[n]))
+    top = text.split("\nvolumes:\n", 1)[1]
+    assert sorted(re.findall(r"^  (creds-[a-z0-9-]+): \{\}$", top, flags=re.M)) == sorted(
+        m.split(":")[0] for m in every
+    )
 
 
 def test_thirty_two_agents_split_between_the_hosts() -> None:

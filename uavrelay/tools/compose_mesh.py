@@ -114,7 +114,7 @@ def mesh_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: str
     world = ["python", "-m", "world", "--scenario", in_scn, *bus("a"), "--out", out, "--mode", "realtime"]
     world += ["--speed", "${UAVRELAY_SPEED:-1}", "--duration", f"${{UAVRELAY_DURATION:-{scn.duration_s:g}}}"]
     world += ["--wait-recorder", *cr.compose_flags(WORLD)]
-    base = _mounts(scenario_dir)
+    base, rec = _mounts(scenario_dir), ["--out", out, *cr.compose_flags(RECORDER)]
     roles = [WORLD, GS, RECORDER, *(uav_role(u.id) for u in scn.uavs)]
     creds_cmd = ["python", "-m", "uavrelay.tools.creds", in_scn, "--run", run, "--out", cr.IN_CREDS]
     head = [f"    image: ${{UAVRELAY_IMAGE:-{IMAGE}}}", "    pull_policy: never", "    init: true"]
@@ -164,8 +164,7 @@ def mesh_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: str
         "    <<: *host-a",
         "    command: "
         + _flow(
-            ["python", "-m", "uavrelay.tools.recorder", "--scenario", in_scn, *bus("a"), "--out", out]
-            + cr.compose_flags(RECORDER)
+            ["python", "-m", "uavrelay.tools.recorder", "--scenario", in_scn, *bus("a"), "--out", out, *rec]
         ),
         *cr.compose_volumes(RECORDER, base),
     ]
