@@ -176,3 +176,60 @@ def test_uavrelay_routers_without_a_router_is_one_clear_error() -> None:
         p.returncode == 2
         and p.stderr.strip() == f"uavrelay routers: error: no Zenoh router answers at {endpoint}"
     )
+
+
+def test_two_routers_under_access_control_route_what_the_acl_allows(tmp_path: Path) -> None:
+    creds = tmp_path / "creds"
+    made = [sys.executable, "-m", "uavrelay.tools.cli", "creds", str(SCENARIO1), "--out", str(creds)]
+    assert subprocess.call([*made, "--run", "m", "--hosts", "2"]) == 0
+    a, b = f"tcp/127.0.0.1:{free_port()}", f"tcp/127.0.0.1:{free_port()}"
+    router = [sys.executable, "-m", "uavrelay.tools.router", "--listen"]
+    procs = [
+        subprocess.Popen(
+            [*router, a, "--auth", str(creds / "router"), "--zid", ROUTER_A_ZID],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
+    login_b = ["--auth", str(creds / "router_b"), "--creds", str(creds / "router_b" / "login.json")]
+    procs.append(
+        subprocess.Popen(
+            [*router, b, "--connect", a, *login_b], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL
+        )
+    )
+    buses: list[Bus] = []
+    try:
+        for p in procs:
+            assert p.stdout is not None and p.stdout.readline().strip() == b"ready"
+        uav2 = Bus(BusConfig(endpoint=b, run="m", creds=str(creds / "uav2" / "login.json")))
+        world = Bus(BusConfig(endpoint=a, run="m", creds=str(creds / "world" / "login.json")))
+        buses += [uav2, world]
+        got: list[str] = []
+        world.session.declare_subscriber(keys.states("m"), lambda s: got.append(str(s.key_expr)))
+        world.session.liveliness().declare_subscriber(
+            keys.alive_all("m"), lambda s: got.append(str(s.key_expr))
+        )
+        uav2.token(keys.alive("m", 2))
+        deadline = time.monotonic() + 20.0  # the token and the state cross the routers' link
+        while keys.state("m", 2) not in got or keys.alive("m", 2) not in got:
+            assert time.monotonic() < deadline, "UAV 2's state on router B never reached the world on A"
+            uav2.session.put(keys.state("m", 1), b"rogue")  # not its key: router B drops it
+            uav2.session.put(keys.state("m", 2), b"own")
+            time.sleep(0.2)  # the next try, bounded by the deadline
+        assert keys.state("m", 1) not in got, got  # sent before each own state, in order: never passed
+        q = subprocess.run(
+            [sys.executable, "-m", "uavrelay.tools.cli", "routers", "--connect", a, "--json"]
+            + ["--creds", str(creds / "launcher" / "login.json")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert q.returncode == 0, q.stderr
+        rows = json.loads(q.stdout)  # the operator sees both routers through router A's ACL
+        assert sorted(r["zid"] for r in rows)[-1] == ROUTER_A_ZID and len(rows) == 2, rows
+    finally:
+        for bus in buses:
+            bus.close()
+        for p in procs:
+            p.terminate()
+            p.wait(timeout=30)
