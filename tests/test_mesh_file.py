@@ -191,6 +191,7 @@ def test_two_routers_under_access_control_route_what_the_acl_allows(tmp_path: Pa
             stderr=subprocess.DEVNULL,
         )
     ]
+    routers = [sys.executable, "-m", "uavrelay.tools.cli", "routers", "--connect", a]
     login_b = ["--auth", str(creds / "router_b"), "--creds", str(creds / "router_b" / "login.json")]
     procs.append(
         subprocess.Popen(
@@ -218,8 +219,7 @@ def test_two_routers_under_access_control_route_what_the_acl_allows(tmp_path: Pa
             time.sleep(0.2)  # the next try, bounded by the deadline
         assert keys.state("m", 1) not in got, got  # sent before each own state, in order: never passed
         q = subprocess.run(
-            [sys.executable, "-m", "uavrelay.tools.cli", "routers", "--connect", a, "--json"]
-            + ["--creds", str(creds / "launcher" / "login.json")],
+            [*routers, "--json", "--creds", str(creds / "launcher" / "login.json")],
             capture_output=True,
             text=True,
             timeout=60,
