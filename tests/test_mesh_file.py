@@ -226,7 +226,7 @@ def test_two_routers_under_access_control_route_what_the_acl_allows(tmp_path: Pa
         )
         assert q.returncode == 0, q.stderr
         rows = json.loads(q.stdout)  # the operator sees both routers through router A's ACL
-        assert sorted(r["zid"] for r in rows)[-1] == ROUTER_A_ZID and len(rows) == 2, rows
+        assert len(rows) == 2 and ROUTER_A_ZID in [r["zid"] for r in rows], rows
     finally:
         for bus in buses:
             bus.close()

@@ -123,10 +123,14 @@ def acl_config(run: str, uav_ids: Iterable[int]) -> dict[str, Any]:
     perms = _permissions(grants(run, uav_list))
     rules: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
+    # the operator may also read the routers' admin space (`uavrelay routers`: the mesh, docs/mesh.md)
+    admin = [("admin-ingress-query", "query", "ingress"), ("admin-egress-reply", "reply", "egress")]
     for role in roles(uav_list):
+        own = [(f"{flow}-{m}", m, flow, ks) for (m, flow), ks in perms.get(role, {}).items()]
+        own += [(rid, m, flow, [ADMIN_ROUTERS]) for rid, m, flow in admin] if role == LAUNCHER else []
         ids = []
-        for (message, flow), key_exprs in perms.get(role, {}).items():
-            rid = f"{role}-{flow}-{message}"
+        for name, message, flow, key_exprs in own:
+            rid = f"{role}-{name}"
             rules.append(
                 {
                     "id": rid,
@@ -139,20 +143,6 @@ def acl_config(run: str, uav_ids: Iterable[int]) -> dict[str, Any]:
             ids.append(rid)
         if ids:
             policies.append({"id": f"{role}-policy", "rules": ids, "subjects": [role]})
-    # the operator may read the routers' admin space (`uavrelay routers`: the mesh, docs/mesh.md)
-    for message, flow in (("query", "ingress"), ("reply", "egress")):
-        rules.append(
-            {
-                "id": f"{LAUNCHER}-admin-{flow}-{message}",
-                "messages": [message],
-                "flows": [flow],
-                "permission": "allow",
-                "key_exprs": [ADMIN_ROUTERS],
-            }
-        )
-        policies.append(
-            {"id": f"{LAUNCHER}-admin-{message}", "rules": [rules[-1]["id"]], "subjects": [LAUNCHER]}
-        )
     return {
         "enabled": True,
         "default_permission": "deny",
