@@ -23,6 +23,7 @@ import csv
 import json
 import math
 import os
+import re
 import time
 from datetime import UTC, datetime
 from pathlib import Path
@@ -168,10 +169,22 @@ def test_cut_off_agent_restarted_ground_station_and_router(tmp_path: Path) -> No
         out = next(o for o in s["bus_outages"] if o["down_unix_s"] >= t_router - 1.0)
         assert out["wall_s"] < 30.0, out
         held_until = out["end_t"] + GRACE_S * speed + 1.0  # the grace after the world's router is back
-        at_outage = [e for e in s["events"] if e["kind"] == "uav_lost" and out["t"] <= e["t"] <= held_until]
+        # (the scenario's own loss of UAV 4 at t = 120 s may fall in the window: it is not the outage's)
+        scheduled = {e["uav"] for e in s["events"] if e["kind"] == "uav_lost" and e["scheduled"]}
+        at_outage = [
+            e
+            for e in s["events"]
+            if e["kind"] == "uav_lost" and not e["scheduled"] and out["t"] <= e["t"] <= held_until
+        ]
         assert not at_outage, s["events"]
+        # after the station's restart plan, which the test saw before it killed the router (same tick maybe)
         acted = [
-            r for r in s["reconfigurations"] if out["t"] <= r["t"] <= held_until and "lost" in r["reason"]
+            r
+            for r in s["reconfigurations"]
+            if out["t"] <= r["t"] <= held_until
+            and r["version"] > gs_versions[i]
+            and {int(u) for m in re.findall(r"uav lost ([\d,]+)", r["reason"]) for u in m.split(",")}
+            - scheduled
         ]
         assert not acted, acted
         times, static = sim_times(p.out / "recording.rrd")
