@@ -13,9 +13,10 @@ import sys
 import time
 from pathlib import Path
 
-from test_compose_file import command, services
+from test_compose_file import command, creds_mounts, services
 
 from uavrelay import keys
+from uavrelay.acl import ROUTER_A_ZID
 from uavrelay.bus import Bus, BusConfig
 from uavrelay.tools.compose import render
 from uavrelay.tools.launcher import free_port
@@ -47,7 +48,15 @@ def test_two_hosts_each_with_its_own_router_and_the_routers_linked() -> None:
     assert "compose_mesh.py" in text.splitlines()[1]
     svc = services(text)
     assert sorted(svc) == sorted(
-        ["router-a", "router-b", "world", "ground-station", "recorder", "uav-1", "uav-2", "uav-3", "uav-4"]
+        [
+            "creds",
+            "router-a",
+            "router-b",
+            "world",
+            "ground-station",
+            "recorder",
+            *(f"uav-{i}" for i in range(1, 5)),
+        ]
     )
     assert "\nnetworks:\n  host-a: {}\n  host-b: {}\n  backbone: {}\n" in text
     assert networks(svc["router-a"]) == ["host-a", "backbone"]
@@ -58,7 +67,7 @@ def test_two_hosts_each_with_its_own_router_and_the_routers_linked() -> None:
     assert anchor_networks(text, "a") == ["host-a"] and anchor_networks(text, "b") == ["host-b"]
     on_b = {"uav-2", "uav-4"}
     for name, block in svc.items():
-        if name.startswith("router-"):
+        if name.startswith("router-") or name == "creds":
             continue
         host = "b" if name in on_b else "a"
         assert f"<<: *host-{host}" in block, name
@@ -68,6 +77,36 @@ def test_two_hosts_each_with_its_own_router_and_the_routers_linked() -> None:
     world = command(svc["world"])
     assert world[world.index("--duration") + 1] == "${UAVRELAY_DURATION:-300}"
     assert "# UAV 4 on host B; lost at t = 120 s" in text
+
+
+def test_two_hosts_under_access_control_each_container_with_its_own_credential() -> None:
+    text = render(SCENARIO1, ROOT / "build" / "mesh.yml", hosts=2)
+    svc = services(text)
+    roles = {"router-a": "router", "router-b": "router_b", "world": "world"}
+    roles |= {"ground-station": "ground_station", "recorder": "recorder"}
+    roles |= {f"uav-{i}": f"uav{i}" for i in range(1, 5)}
+    for name, role in roles.items():
+        assert creds_mounts(svc[name]) == [f"creds-{role.replace('_', '-')}:/creds/{role}:ro"], name
+        cmd = command(svc[name])
+        if name.startswith("uav-") or name in ("world", "ground-station", "recorder"):
+            assert cmd[cmd.index("--creds") + 1] == f"/creds/{role}/login.json", name
+    anchors = text.split("\nservices:\n", 1)[0]  # every process waits for the credentials: both anchors
+    assert anchors.count("    creds:\n      condition: service_completed_successfully\n") == 2
+    for name in ("router-a", "router-b"):  # and both routers
+        assert "      creds:\n        condition: service_completed_successfully" in svc[name], name
+    ra, rb = command(svc["router-a"]), command(svc["router-b"])
+    assert ra[ra.index("--auth") + 1] == "/creds/router" and ra[ra.index("--zid") + 1] == ROUTER_A_ZID
+    assert rb[rb.index("--auth") + 1] == "/creds/router_b"
+    assert rb[rb.index("--creds") + 1] == "/creds/router_b/login.json"  # its login to router A
+    made = command(svc["creds"])
+    assert made[:3] == ["python", "-m", "uavrelay.tools.creds"] and made[-2:] == ["--hosts", "2"]
+    assert "    network_mode: none" in svc["creds"]
+    every = sorted(creds_mounts(svc["creds"]))
+    assert every == sorted(m.removesuffix(":ro") for n in roles for m in creds_mounts(svc[n]))
+    top = text.split("\nvolumes:\n", 1)[1]
+    assert sorted(re.findall(r"^  (creds-[a-z0-9-]+): \{\}$", top, flags=re.M)) == sorted(
+        m.split(":")[0] for m in every
+    )
 
 
 def test_thirty_two_agents_split_between_the_hosts() -> None:
@@ -137,3 +176,60 @@ def test_uavrelay_routers_without_a_router_is_one_clear_error() -> None:
         p.returncode == 2
         and p.stderr.strip() == f"uavrelay routers: error: no Zenoh router answers at {endpoint}"
     )
+
+
+def test_two_routers_under_access_control_route_what_the_acl_allows(tmp_path: Path) -> None:
+    creds = tmp_path / "creds"
+    made = [sys.executable, "-m", "uavrelay.tools.cli", "creds", str(SCENARIO1), "--out", str(creds)]
+    assert subprocess.call([*made, "--run", "m", "--hosts", "2"]) == 0
+    a, b = f"tcp/127.0.0.1:{free_port()}", f"tcp/127.0.0.1:{free_port()}"
+    router = [sys.executable, "-m", "uavrelay.tools.router", "--listen"]
+    procs = [
+        subprocess.Popen(
+            [*router, a, "--auth", str(creds / "router"), "--zid", ROUTER_A_ZID],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+        )
+    ]
+    routers = [sys.executable, "-m", "uavrelay.tools.cli", "routers", "--connect", a]
+    login_b = ["--auth", str(creds / "router_b"), "--creds", str(creds / "router_b" / "login.json")]
+    procs.append(
+        subprocess.Popen(
+            [*router, b, "--connect", a, *login_b], stdout=subprocess.PIPE, stderr=subprocess.DEVNULL
+        )
+    )
+    buses: list[Bus] = []
+    try:
+        for p in procs:
+            assert p.stdout is not None and p.stdout.readline().strip() == b"ready"
+        uav2 = Bus(BusConfig(endpoint=b, run="m", creds=str(creds / "uav2" / "login.json")))
+        world = Bus(BusConfig(endpoint=a, run="m", creds=str(creds / "world" / "login.json")))
+        buses += [uav2, world]
+        got: list[str] = []
+        world.session.declare_subscriber(keys.states("m"), lambda s: got.append(str(s.key_expr)))
+        world.session.liveliness().declare_subscriber(
+            keys.alive_all("m"), lambda s: got.append(str(s.key_expr))
+        )
+        uav2.token(keys.alive("m", 2))
+        deadline = time.monotonic() + 20.0  # the token and the state cross the routers' link
+        while keys.state("m", 2) not in got or keys.alive("m", 2) not in got:
+            assert time.monotonic() < deadline, "UAV 2's state on router B never reached the world on A"
+            uav2.session.put(keys.state("m", 1), b"rogue")  # not its key: router B drops it
+            uav2.session.put(keys.state("m", 2), b"own")
+            time.sleep(0.2)  # the next try, bounded by the deadline
+        assert keys.state("m", 1) not in got, got  # sent before each own state, in order: never passed
+        q = subprocess.run(
+            [*routers, "--json", "--creds", str(creds / "launcher" / "login.json")],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
+        assert q.returncode == 0, q.stderr
+        rows = json.loads(q.stdout)  # the operator sees both routers through router A's ACL
+        assert len(rows) == 2 and ROUTER_A_ZID in [r["zid"] for r in rows], rows
+    finally:
+        for bus in buses:
+            bus.close()
+        for p in procs:
+            p.terminate()
+            p.wait(timeout=30)

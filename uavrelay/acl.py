@@ -23,6 +23,15 @@ import zenoh
 from uavrelay import keys
 
 WORLD, GS, RECORDER, LAUNCHER = "world", "ground_station", "recorder", "launcher"
+ROUTER_B = "router_b"  # the username router B logs in to router A with (two hosts, docs/mesh.md)
+# Router A's fixed Zenoh id: the accepting side of a router link presents no username, so router B's
+# ACL can name its link to router A only by router A's id.
+ROUTER_A_ZID = "a1a1a1a1a1a1a1a1a1a1a1a1a1a1a1a1"
+ADMIN_ROUTERS = "@/*/router/**"  # the routers' admin space, which the launcher may query
+_EVERY_MESSAGE = [
+    "put", "delete", "declare_subscriber", "query", "reply", "declare_queryable",
+    "liveliness_token", "declare_liveliness_subscriber", "liveliness_query",
+]  # fmt: skip
 
 
 def uav_role(uav: int) -> str:
@@ -117,10 +126,14 @@ def acl_config(run: str, uav_ids: Iterable[int]) -> dict[str, Any]:
     perms = _permissions(grants(run, uav_list))
     rules: list[dict[str, Any]] = []
     policies: list[dict[str, Any]] = []
+    # the operator may also read the routers' admin space (`uavrelay routers`: the mesh, docs/mesh.md)
+    admin = [("admin-ingress-query", "query", "ingress"), ("admin-egress-reply", "reply", "egress")]
     for role in roles(uav_list):
+        own = [(f"{flow}-{m}", m, flow, ks) for (m, flow), ks in perms.get(role, {}).items()]
+        own += [(rid, m, flow, [ADMIN_ROUTERS]) for rid, m, flow in admin] if role == LAUNCHER else []
         ids = []
-        for (message, flow), key_exprs in perms.get(role, {}).items():
-            rid = f"{role}-{flow}-{message}"
+        for name, message, flow, key_exprs in own:
+            rid = f"{role}-{name}"
             rules.append(
                 {
                     "id": rid,
@@ -140,6 +153,33 @@ def acl_config(run: str, uav_ids: Iterable[int]) -> dict[str, Any]:
         "subjects": [{"id": role, "usernames": [role]} for role in roles(uav_list)],
         "policies": policies,
     }
+
+
+def _with_link(acl: dict[str, Any], run: str, sid: str, subject: dict[str, list[str]]) -> dict[str, Any]:
+    """acl plus one subject allowed every message both ways on every key of the run and the routers'
+    admin space (a router link)."""
+    rule = {
+        "id": f"{sid}-link",
+        "messages": _EVERY_MESSAGE,
+        "flows": ["ingress", "egress"],
+        "permission": "allow",
+        "key_exprs": [keys.everything(run), ADMIN_ROUTERS],
+    }
+    return {
+        **acl,
+        "rules": [*acl["rules"], rule],
+        "subjects": [*acl["subjects"], {"id": sid, **subject}],
+        "policies": [*acl["policies"], {"id": f"{sid}-policy", "rules": [rule["id"]], "subjects": [sid]}],
+    }
+
+
+def mesh_acls(run: str, uav_ids: Iterable[int]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """The ACLs of router A and router B of a two-host run: each that of one router, plus the link to the
+    other router allowed everything of the run (router A knows router B by its username ``router_b``,
+    router B knows router A by its Zenoh id): a client's rules are enforced by its own host's router."""
+    acl = acl_config(run, uav_ids)
+    a = _with_link(acl, run, ROUTER_B, {"usernames": [ROUTER_B]})
+    return a, _with_link(acl, run, "router_a", {"zids": [ROUTER_A_ZID]})
 
 
 def _via(g: Grant, table: list[Grant], short: Callable[[str], str]) -> str:
