@@ -19,7 +19,7 @@ export UAVRELAY_RUNS ?= $(CURDIR)/runs
 UP_FILE   = $(if $(filter scenarios/paper_scenario1.toml,$(SCENARIO)),docker-compose.yml,build/compose/$(basename $(notdir $(SCENARIO))).yml)
 UP        = $(COMPOSE) -p uavrelay -f $(UP_FILE)
 
-.PHONY: help setup test run creds view bench bench-long bench-corpus bound report lint golden clean wheelhouse image compose up test-compose test-m32
+.PHONY: help setup test run creds view bench bench-long bench-corpus bound report lint golden clean wheelhouse image compose up test-compose test-mesh test-m32
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -114,7 +114,12 @@ up: image  ## run SCENARIO (paper scenario 1) in containers at UAVRELAY_SPEED (1
 
 test-compose: $(STAMP)  ## build the image, run scenario 1 in containers: an agent killed, network faults (docs/faults.md), two hosts (docs/mesh.md)
 	@if docker info >/dev/null 2>&1; then $(MAKE) --no-print-directory image; fi
-	UAVRELAY_IMAGE=$(IMAGE) $(PY) -m pytest -m compose -v -s tests/test_compose.py tests/test_compose_faults.py tests/test_compose_mesh.py
+	UAVRELAY_IMAGE=$(IMAGE) $(PY) -m pytest -m compose -v -s tests/test_compose.py tests/test_compose_faults.py \
+	  tests/test_compose_mesh.py::test_killing_an_agent_on_the_far_host_fails_over_across_the_mesh
+
+test-mesh: $(STAMP)  ## both two-host compose tests: a far agent killed; the far router killed and started again (docs/mesh.md)
+	@if docker info >/dev/null 2>&1; then $(MAKE) --no-print-directory image; fi
+	UAVRELAY_IMAGE=$(IMAGE) $(PY) -m pytest -m compose -v -s tests/test_compose_mesh.py
 
 test-m32: $(STAMP)  ## 32 agent containers over two hosts, three killed at once (M32_SPEED, M32_DURATION_S; docs/mesh.md)
 	@if docker info >/dev/null 2>&1; then $(MAKE) --no-print-directory image; fi

@@ -110,7 +110,10 @@ class WorldShell:
                 self.topology_wall = time.time()
             self.sim.adopt_topology(msg)
             for ev, wall in zip(self.events, self.events_wall, strict=True):
-                if ev["reconfigured_t"] is None and msg.t_s >= ev["t"] - 1e-9:
+                # from the event's tick, or from its detection (the ground station may see a loss a
+                # tick before the world and publish its topology after the world's event is made)
+                since = ev["t"] if ev["detected_t"] is None else min(ev["t"], ev["detected_t"])
+                if ev["reconfigured_t"] is None and msg.t_s >= since - 1e-9:
                     inside = ev["uav"] in msg.uavs
                     if (ev["kind"] == "uav_lost") != inside:
                         ev["reconfigured_t"] = msg.t_s
@@ -203,8 +206,12 @@ class WorldShell:
             self.t_now = t_s
             self.link.observe(self.bus.connected(), t_s, now)
             holding = self.link.holding(now)
-            back = self.link.outages[-1] if len(self.link.outages) > self.outages_told else None
-            self.outages_told = len(self.link.outages)
+            # told once the grace is over, when the other clients have their router back too (the
+            # recorder among them: an event put the moment the world's link returns would miss it)
+            told = not holding and len(self.link.outages) > self.outages_told
+            back = self.link.outages[-1] if told else None
+            if told:
+                self.outages_told = len(self.link.outages)
         if back is not None:
             t0, t1, wall_s = back["t"], back["end_t"], back["wall_s"]
             self.log.warning("no router from t=%.0f s to t=%.0f s (%.1f s wall)", t0, t1, wall_s)
