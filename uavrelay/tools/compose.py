@@ -49,6 +49,18 @@ def _flow(items: list[str], indent: int = 4, width: int = 104) -> str:
     return "[" + pad.join(out) + "]"
 
 
+def router_healthcheck() -> list[str]:
+    """The router service's healthcheck lines: healthy once its port takes a TCP connection."""
+    probe = f"import socket; socket.create_connection(('127.0.0.1', {PORT}), 1)"
+    return [
+        "    healthcheck:",
+        "      test: " + _flow(["CMD", "python", "-c", probe]),
+        "      interval: 1s",
+        "      timeout: 5s",
+        "      retries: 120",
+    ]
+
+
 def compose_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: str) -> str:
     """The compose file of a scenario; scenario_dir is its folder relative to the compose file."""
     run = f"${{UAVRELAY_RUN:-{scn.name}}}"
@@ -94,14 +106,7 @@ def compose_yaml(scn: Scenario, scenario_file: str, scenario_dir: str, command: 
         "    depends_on:",
         "      creds:",
         "        condition: service_completed_successfully",
-        "    healthcheck:",
-        "      test: "
-        + _flow(
-            ["CMD", "python", "-c", f"import socket; socket.create_connection(('127.0.0.1', {PORT}), 1)"]
-        ),
-        "      interval: 1s",
-        "      timeout: 5s",
-        "      retries: 120",
+        *router_healthcheck(),
         "",
         "  world:",
         "    <<: *uavrelay",

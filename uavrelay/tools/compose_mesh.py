@@ -27,7 +27,7 @@ from __future__ import annotations
 from uavrelay.acl import GS, RECORDER, ROUTER_A_ZID, ROUTER_B, WORLD, uav_role
 from uavrelay.scenario import Scenario
 from uavrelay.tools import creds as cr
-from uavrelay.tools.compose import IMAGE, IN_RUNS, IN_SCENARIOS, PORT, _flow, _q
+from uavrelay.tools.compose import IMAGE, IN_RUNS, IN_SCENARIOS, PORT, _flow, _q, router_healthcheck
 
 HOSTS = ("a", "b")
 # A router's CPU weight (docker's default is 1024): on a host short of CPU it is scheduled before the
@@ -82,14 +82,7 @@ def _router(host: str, run: str) -> list[str]:
         f"    networks: [host-{host}, backbone]",
         f"    cpu_shares: {ROUTER_CPU_SHARES}",
         "    command: " + _flow(cmd),
-        "    healthcheck:",
-        "      test: "
-        + _flow(
-            ["CMD", "python", "-c", f"import socket; socket.create_connection(('127.0.0.1', {PORT}), 1)"]
-        ),
-        "      interval: 1s",
-        "      timeout: 5s",
-        "      retries: 120",
+        *router_healthcheck(),
         *cr.compose_volumes(role, []),
         "    depends_on:",
         "      creds:",
