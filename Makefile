@@ -32,8 +32,12 @@ $(STAMP): pyproject.toml constraints.txt
 
 setup: $(STAMP)  ## create .venv and install the project (idempotent)
 
-test: $(STAMP)  ## run the test suite
-	$(PY) -m pytest -q
+# Two parts: the tests that may share the two cores in parallel (pytest-xdist, a module per worker),
+# then the `serial` ones alone (wall-clock runs, the CPU hog). TEST_WORKERS=0 runs the first part in-process.
+TEST_WORKERS ?= 2
+test: $(STAMP)  ## run the test suite (the parallel part, then the serial one)
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not compose and not serial"
+	$(PY) -m pytest -q -m "serial and not compose"
 
 run: $(STAMP)  ## run paper scenario 1 as local processes (runs/<name>-<time>/)
 	$(VENV)/bin/uavrelay run $(SCENARIO)
@@ -87,14 +91,19 @@ wheelhouse: $(WHEELS)/.done  ## download the image's Python wheels (CPython 3.11
 $(ROOTFS):
 	sh docker/rootfs.sh $@
 
+# The base image carries a label with the hash of the two files that make it, so a fresh clone on a
+# machine that already has that image (CI) uses it instead of building the rootfs again.
+BASE_HASH = $(shell cat docker/rootfs.sh docker/base.Dockerfile | sha256sum | cut -c1-16)
+
 build/base/.image: $(ROOTFS) docker/base.Dockerfile
-	docker build --network none -q -t $(OWN_BASE) -f docker/base.Dockerfile build/base
+	docker build --network none -q --label uavrelay.base=$(BASE_HASH) -t $(OWN_BASE) -f docker/base.Dockerfile build/base
 	touch $@
 
 image: $(WHEELS)/.done  ## build the project image (uavrelay:latest) with no registry and no network in the build
 	@if [ "$(BASE)" = "$(OWN_BASE)" ]; then \
-	  docker image inspect $(OWN_BASE) >/dev/null 2>&1 || rm -f build/base/.image; \
-	  $(MAKE) --no-print-directory build/base/.image; fi
+	  have=$$(docker image inspect -f '{{index .Config.Labels "uavrelay.base"}}' $(OWN_BASE) 2>/dev/null); \
+	  if [ "$$have" = "$(BASE_HASH)" ]; then echo "$(OWN_BASE) is current (uavrelay.base=$$have)"; \
+	  else rm -f build/base/.image; $(MAKE) --no-print-directory build/base/.image; fi; fi
 	docker build --network none --build-arg BASE=$(BASE) -t $(IMAGE) .
 
 compose: $(STAMP)  ## write docker-compose.yml for SCENARIO (uavrelay compose)

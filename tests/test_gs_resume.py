@@ -119,6 +119,7 @@ def test_the_warm_up_stops_when_asked(world: tuple[Scenario, PathLossModel]) -> 
 
 
 @pytest.mark.slow
+@pytest.mark.serial
 def test_sigterm_during_the_first_warm_up_ends_the_ground_station(tmp_path: Path) -> None:
     """Started with nothing on the bus, it warms its planner up before its token; SIGTERM ends it, exit 0."""
     scn = load_scenario(SCENARIO)

@@ -20,7 +20,7 @@ from test_recording import sim_times
 from uavrelay.messages import Event, Tick, TopologyMsg
 from uavrelay.tools.launcher import STOP_WAIT_S
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.serial]
 START_S = 240.0  # wall seconds the processes may take to start (terrain, the ground station's warm-up)
 EVERY = ("router", "recorder", "world", "ground_station", "uav1", "uav2", "uav3", "uav4")
 

@@ -16,6 +16,18 @@ from uavrelay.limits import Airspace
 from uavrelay.tools.bench.mpc import BASE, LIMITS, PLAN, START, targets
 
 STEPS = 300
+# The MPC meets each limit on its planes (the loss's local linear fit, Eq. 15) while the peers move too,
+# so the true loss may end a fraction of a dB beyond the planned limit (0.012 dB seen on one CPU). The
+# system plans inside its limits (mpc.link_margin_db, 3 dB by default); this loop plans 0.5 dB inside
+# and the true losses must end inside the limits themselves.
+PLAN_MARGIN_DB = 0.5
+LIM = LinkLimits()
+PLANNED = LinkLimits(
+    LIM.base_max_db - PLAN_MARGIN_DB,
+    LIM.uav_min_db + PLAN_MARGIN_DB,
+    LIM.uav_max_db - PLAN_MARGIN_DB,
+    tuple(t - PLAN_MARGIN_DB for t in LIM.target_max_db),
+)
 
 
 @pytest.fixture(scope="module")
@@ -23,7 +35,7 @@ def loop(terrain: Terrain, frame: EnuFrame) -> LoopLog:
     site = SiteTerrain(terrain, frame)
     start = {u: np.array(p) for u, p in START.items()}
     return run_closed_loop(
-        site, ItmModel(terrain, frame), LIMITS, start, PLAN, LinkLimits(), BASE, targets, STEPS
+        site, ItmModel(terrain, frame), LIMITS, start, PLAN, PLANNED, BASE, targets, STEPS
     )
 
 
@@ -38,7 +50,7 @@ def test_slacks_reach_zero_and_true_losses_end_inside_their_limits(loop: LoopLog
     final = loop.results[-1]
     for u, r in final.items():
         assert max(r.slacks.values()) <= 1e-3, (u, r.slacks)
-    lim = LinkLimits()
+    lim = LIM
     for (u, name), loss in loop.true_loss[-1].items():
         if name == "base":
             assert loss <= lim.base_max_db, (u, name, loss)

@@ -26,7 +26,7 @@ from system_util import CliRun
 
 from uavrelay.messages import Event, Tick
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.serial]
 START_S = 240.0  # wall seconds the processes may take to start (terrain, the ground station's warm-up)
 SPEED = 10.0  # realtime ×10: a tick every 0.1 s of wall time
 DURATION_S = 60.0

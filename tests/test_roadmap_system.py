@@ -33,6 +33,7 @@ def roadmap_toml(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     return path
 
 
+@pytest.mark.serial
 def test_a_cold_roadmap_station_holds_the_fleet_then_plans(roadmap_toml: Path, tmp_path: Path) -> None:
     scn = load_scenario(roadmap_toml)
     site = build_world(scn).site

@@ -72,6 +72,7 @@ def test_the_router_counts_the_puts_it_routes(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.serial
 def test_the_scale_bench_measures_a_fleet_and_the_report_pivots_it(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -17,7 +17,7 @@ from uavrelay.messages import Tick
 from uavrelay.scenario import load_scenario
 from uavrelay.tools.launcher import Launch, free_port, start_router, stop_all
 
-pytestmark = pytest.mark.slow
+pytestmark = [pytest.mark.slow, pytest.mark.serial]
 
 
 def test_sigterm_stops_every_process_with_exit_0_and_complete_files(tmp_path: Path) -> None:

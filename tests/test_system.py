@@ -81,6 +81,7 @@ def test_the_paper_scenarios_meet_the_service_goals(tmp_path: Path, name: str) -
         assert ev["kind"] == "uav_lost"
 
 
+@pytest.mark.serial
 def test_sigstop_of_an_agent_is_declared_lost_by_the_lease(tmp_path: Path) -> None:
     with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=40.0) as sr:
         sr.obs.wait_for(
@@ -101,6 +102,7 @@ def test_sigstop_of_an_agent_is_declared_lost_by_the_lease(tmp_path: Path) -> No
         assert sr.wait_exit("world", 60.0) == 0
 
 
+@pytest.mark.serial
 def test_garbage_on_every_key_crashes_nothing(tmp_path: Path) -> None:
     with SystemRun("paper_scenario1.toml", tmp_path, mode="realtime", speed=4.0, duration=30.0) as sr:
         sr.obs.wait_for(lambda m: isinstance(m, Tick) and m.t_s >= 4.0, START_S, "tick 4")
@@ -130,6 +132,7 @@ def _chains(m: TopologyMsg) -> tuple[set[tuple[int, tuple[int, ...]]], set[tuple
     return routed, {(int(e[0]), tuple(int(u) for u in e[1])) for e in m.pending}
 
 
+@pytest.mark.serial
 def test_a_restarted_ground_station_carries_on_from_the_bus(tmp_path: Path) -> None:
     """kill -9 of the ground station, then a new one: within 5 s of its start it publishes the chains and
     slots the agents hold (next version, "resumed"), then plans again once its planner is warm. The run
