@@ -5,7 +5,8 @@ The scenario's file is generated (`uavrelay compose --hosts 2`), its run cut to 
 simulated seconds (``UAVRELAY_DURATION``) at ``M32_SPEED`` (default ×1, wall clock), with every
 process's lease ``M32_LEASE_MS`` (default 1000, the deployment's); at
 t = ``KILL_AT_S`` UAVs 10 (host B), 11 (host A) and 12 (host B) are killed at once. All three must
-be declared lost, the topology re-planned without them, the run completed with a whole summary. It
+be declared lost, the topology re-planned without them, the run completed with a whole summary, and
+real time held: no late tick, no late report, no missed report but the killed UAVs' own. It
 prints what the machine sustained: wall time against simulated time, missed reports, the ground
 station's skipped ticks, each router's load. `make test-m32` runs it (marker ``compose``, not part
 of `make test-compose`: 37 containers on 2 cores, a few minutes).
@@ -74,6 +75,11 @@ def test_three_of_thirty_two_agents_killed_at_once(tmp_path: Path) -> None:
         for ev in lost.values():
             assert ev["t"] >= KILL_AT_S and ev["detected_t"] is not None, ev
             assert ev["reconfigured_t"] is not None and ev["reconfigured_t"] - ev["t"] <= 1.0, ev
+        # real time held: no late tick, no late report; the only missed reports are the killed UAVs'
+        # before the lease ran out (a tick or two each)
+        assert s["late_ticks"] == 0 and s["late_reports"] == 0, (s["late_ticks"], s["late_reports"])
+        missed = {int(u): r["missed"] for u, r in s["reports_by_uav"].items() if r["missed"]}
+        assert set(missed) <= {10, 11, 12} and all(n <= 2 for n in missed.values()), missed
         walls = [w for w in s["events_wall_clock"] if w["kind"] == "uav_lost" and w["uav"] in lost]
         detect = {w["uav"]: w["detected_unix_s"] - kills[f"uav-{w['uav']}"] for w in walls}
         last = max(ev["reconfigured_t"] for ev in lost.values())
