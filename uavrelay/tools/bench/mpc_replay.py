@@ -9,7 +9,8 @@ count, and what drives the cost: samples per link profile (SPLAT!'s regular path
 a reachable-box sample to the link's other end), DEM lattice points under the reachable box (the
 terrain LP's size), and how the planes were fitted (Qhull facet, active-set LP, HiGHS, or the level
 terrain plane when the terrain cannot bind). ``identical_plans`` counts replayed steps whose first
-velocity equals the recorded one (the replay is deterministic).
+velocity equals the recorded one (the replay is deterministic). The timings pool ``PASSES`` replays
+of every UAV's steps, so that one transient load on the machine moves them less.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from uavrelay.tools.bench.common import summary
 
 SCENARIOS = Path(__file__).resolve().parents[3] / "scenarios"
 PARTS = ("sampling", "pathloss", "lp", "qp")
+PASSES = 3  # each UAV's recorded steps are replayed this many times (fresh planner each): timings pooled
 
 
 def sources(quick: bool) -> dict[str, list[Path]]:
@@ -74,21 +76,27 @@ class _Tally:
         self.steps = 0
         self.reused = 0  # steps whose terrain window was the previous step's (plane reused)
 
-    def add(self, rec: Recording, uav: int, clock: Any) -> None:
-        """Replay one UAV's steps; the first (it builds the QP) is left out of the timings."""
+    def add(self, rec: Recording, uav: int, clock: Any, timings_only: bool = False) -> None:
+        """Replay one UAV's steps; the first (it builds the QP) is left out of the timings.
+
+        timings_only: a repeated pass, which adds its timings but not the steps' cost drivers again.
+        """
         planner = rec.planner(uav, clock)
         for i, step in enumerate(rec.of_uav(uav)):
             c0 = time.thread_time()
             res = planner.step(step.state, list(step.goals), step.prev)
             cpu_ms = (time.thread_time() - c0) * 1e3
+            if i > 0:
+                for k in ("total", *PARTS):
+                    self.ms[k].append(res.timings_ms[k])
+                self.ms["cpu"].append(cpu_ms)
+                self.by_links[len(step.goals)].append(res.timings_ms["total"])
+            if timings_only:
+                continue
             self.identical += bool(np.array_equal(res.v_apply_mps, step.v_apply_mps))
             self.steps += 1
             if i == 0:
                 continue
-            for k in ("total", *PARTS):
-                self.ms[k].append(res.timings_ms[k])
-            self.ms["cpu"].append(cpu_ms)
-            self.by_links[len(step.goals)].append(res.timings_ms["total"])
             for name, plane in res.planes.items():
                 (self.terrain if name == "terrain" else self.fits)[plane.method] += 1
             n_loop, lattice = _drivers(rec, step)
@@ -151,6 +159,7 @@ class _Tally:
 def run(quick: bool = False) -> list[dict[str, Any]]:
     """Record every source's scenarios, replay each UAV alone, and report per source and scenario."""
     ticks = 6 if quick else 40
+    passes = 1 if quick else PASSES
     out: list[dict[str, Any]] = []
     for source, files in sources(quick).items():
         total = _Tally()
@@ -160,9 +169,10 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
             world = build_world(scn)
             rec = record_scenario(scn, world.site, world.model, ticks)
             one = _Tally()
-            for uav in sorted(rec.limits):
-                one.add(rec, uav, time.perf_counter)
+            for p in range(passes):  # the passes interleave the UAVs: a transient load hits all alike
+                for uav in sorted(rec.limits):
+                    one.add(rec, uav, time.perf_counter, timings_only=p > 0)
             total.merge(one)
             per_scenario.append(one.rows(scn.name, terrain=scn.terrain.spec, uavs=len(rec.limits))[0])
-        out += total.rows(source, scenarios=len(files), ticks=ticks) + per_scenario
+        out += total.rows(source, scenarios=len(files), ticks=ticks, passes=passes) + per_scenario
     return out
