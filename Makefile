@@ -62,10 +62,10 @@ bench-long: $(STAMP)  ## the 32-UAV corpus scenario for 300 s, lockstep and real
 bound: $(STAMP)  ## placement bound of the scenario corpus: docs/results/bound.json and docs/corpus.md
 	$(VENV)/bin/uavrelay bound --corpus --out docs/results/bound.json --markdown docs/corpus.md
 
-bench-corpus: $(STAMP)  ## planner and service over the scenario corpus (the service sweep takes an hour): docs/results/*_corpus.json
+bench-corpus: $(STAMP)  ## planner and service over the scenario corpus (the service sweep: two runs at once, about an hour): docs/results/*_corpus.json
 	$(VENV)/bin/uavrelay bound --corpus --out docs/results/bound.json --markdown docs/corpus.md >/dev/null
 	$(VENV)/bin/uavrelay bench planner --corpus --json --out docs/results/planner_corpus.json >/dev/null
-	$(VENV)/bin/uavrelay bench service --corpus --json --runs 5 --first-seed 3 --out docs/results/service_corpus.json >/dev/null
+	$(VENV)/bin/uavrelay bench service --corpus --json --runs 5 --first-seed 3 --jobs 2 --out docs/results/service_corpus.json >/dev/null
 
 report: $(STAMP)  ## write docs/results.md from docs/results/*.json
 	$(VENV)/bin/uavrelay report --results docs/results --out docs/results.md

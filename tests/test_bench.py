@@ -116,6 +116,19 @@ def test_service_corpus_bench_json_schema(
     assert row["case"] == "ridges_ne_m4/seed 9" and row["seed"] == 9 and row["targets"] == ["T1", "T2"]
     assert len(row["served_after_first"]) == 2 and len(row["first_over_straight"]) == 2
     assert row["planner_relays"] is not None and row["duration_s"] == 60.0
+    # the same run in a worker process of its own (--jobs): the same row, but its wall time
+    assert (
+        main(["bench", "service", "--corpus", "--json", "--quick", "--first-seed", "9", "--jobs", "2"]) == 0
+    )
+    (again,) = json.loads(capsys.readouterr().out)["results"]
+    assert {k: v for k, v in again.items() if k != "wall_s"} == {
+        k: v for k, v in row.items() if k != "wall_s"
+    }
+
+
+def test_jobs_below_one_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "service", "--corpus", "--quick", "--jobs", "0"]) == 2
+    assert "--jobs" in capsys.readouterr().err
 
 
 def test_corpus_flag_is_refused_for_other_benches(capsys: pytest.CaptureFixture[str]) -> None:

@@ -57,6 +57,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--first-seed", type=int, default=1, help="service: the first of the --runs seeds (held-out seeds)"
     )
+    p.add_argument(
+        "--jobs", type=int, default=1, help="service --corpus: runs at once, each in its own process"
+    )
 
 
 def main(args: argparse.Namespace) -> int:
@@ -67,12 +70,17 @@ def main(args: argparse.Namespace) -> int:
     if args.name == "scale":
         extra["long"] = args.long
     fn = BENCHES[args.name]
+    if args.jobs < 1:
+        print(f"uavrelay bench: --jobs must be at least 1, got {args.jobs}", file=sys.stderr)
+        return 2
     if args.corpus:
         if args.name not in CORPUS_BENCHES:
             print(f"uavrelay bench: --corpus is for {', '.join(sorted(CORPUS_BENCHES))}", file=sys.stderr)
             return 2
         fn = CORPUS_BENCHES[args.name]
         extra["names"] = args.scenario
+        if args.name == "service":
+            extra["jobs"] = args.jobs
     results = fn(runs=args.runs, quick=args.quick, **extra)
     name = args.name + (" --corpus" if args.corpus else "") + (" --long" if extra.get("long") else "")
     rep = report(name, results, quick=bool(args.quick))

@@ -129,7 +129,14 @@ def one_run(scenario: Path, mode: str, duration: float, work: Path) -> dict[str,
         "machine_cores": cores_over(sampler.machine, t0, t1),
         "others_cores": cores_over(sampler.machine, t0, t1) - ours,
         "load_avg": [list(load0), list(os.getloadavg())],
-        "bus": {"messages": msgs, "bytes": size, "messages_per_s": msgs_s, "bytes_per_s": bytes_s},
+        # per simulated second: the router's totals over the whole run (its start-up's few messages
+        # too), which do not depend on locating the ticking in wall time; per wall second: the ticking's
+        "bus": {
+            "messages": float(counts.get("messages", msgs)),
+            "bytes": float(counts.get("bytes", size)),
+            "messages_per_s": msgs_s,
+            "bytes_per_s": bytes_s,
+        },
         "bus_method": counts.get("method"),
         "timers_ms": s.get("timers_ms", {}),
         "missed_reports": int(s["missed_reports"]),

@@ -16,8 +16,10 @@ station plans before tick 0 and a run is the same for a seed. One row per scenar
 from __future__ import annotations
 
 import json
+import multiprocessing
 import re
 import tempfile
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -138,49 +140,62 @@ def _targets(summ: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
     return list(t.items()) if isinstance(t, dict) else [(str(i), r) for i, r in enumerate(t)]
 
 
+def _row(f: Path, seed: int, duration: float | None, kb: list[int | None] | None) -> dict[str, Any]:
+    """Run scenario file f with a seed and make its result row."""
+    summ = run_one(f, seed, duration)
+    tg = _targets(summ)
+    frac = [r.get("served_fraction_since_first") or 0.0 for _, r in tg]
+    ratio = [
+        r["first_served_t"] / r["straight_flight_s"]
+        if r.get("first_served_t") is not None and r.get("straight_flight_s")
+        else None
+        for _, r in tg
+    ]
+    events = [
+        {"kind": e["kind"], "t": e["t"], "uav": e.get("uav"), "outage_s": e.get("outage_s")}
+        for e in summ.get("events", [])
+        if e.get("kind") in ("uav_lost", "uav_joins")
+    ]
+    return summary(
+        f"{f.stem}/seed {seed}",
+        "served_after_first_min",
+        "fraction",
+        [min(frac) if frac else 0.0],
+        seed=seed,
+        targets=[n for n, _ in tg],
+        bound_k=kb or fewest_over_track(f),
+        planner_relays=summ.get("planner_relays"),
+        planner_fewest=summ.get("planner_fewest"),
+        served_after_first=[round(x, 3) for x in frac],
+        first_over_straight=[None if x is None else round(x, 3) for x in ratio],
+        outage_after_events=events,
+        duration_s=summ.get("duration_s"),
+        wall_s=summ.get("wall_s"),
+    )
+
+
 def run(
-    runs: int = 5, quick: bool = False, first_seed: int = 1, names: list[str] | None = None
+    runs: int = 5,
+    quick: bool = False,
+    first_seed: int = 1,
+    names: list[str] | None = None,
+    jobs: int = 1,
 ) -> list[dict[str, Any]]:
-    """One row per scenario and seed (quick: one short run of a small scenario)."""
+    """One row per scenario and seed (quick: one short run of a small scenario).
+
+    jobs: how many runs go at once, each in a process of its own (lockstep runs are the same for a
+    seed whatever else runs: the rows do not depend on it, only the wall time of the sweep).
+    """
     files = sorted(CORPUS.glob("*.toml"))
     want = list(QUICK) if quick and names is None else names
     files = [f for f in files if want is None or f.stem in want]
     seeds = [first_seed] if quick else list(range(first_seed, first_seed + max(1, runs)))
     kb = bound_k()
-    out: list[dict[str, Any]] = []
     for f in files:
         fill_cache(f)
-        for seed in seeds:
-            summ = run_one(f, seed, 60.0 if quick else None)
-            tg = _targets(summ)
-            frac = [r.get("served_fraction_since_first") or 0.0 for _, r in tg]
-            ratio = [
-                r["first_served_t"] / r["straight_flight_s"]
-                if r.get("first_served_t") is not None and r.get("straight_flight_s")
-                else None
-                for _, r in tg
-            ]
-            events = [
-                {"kind": e["kind"], "t": e["t"], "uav": e.get("uav"), "outage_s": e.get("outage_s")}
-                for e in summ.get("events", [])
-                if e.get("kind") in ("uav_lost", "uav_joins")
-            ]
-            out.append(
-                summary(
-                    f"{f.stem}/seed {seed}",
-                    "served_after_first_min",
-                    "fraction",
-                    [min(frac) if frac else 0.0],
-                    seed=seed,
-                    targets=[n for n, _ in tg],
-                    bound_k=kb.get(f.stem) or fewest_over_track(f),
-                    planner_relays=summ.get("planner_relays"),
-                    planner_fewest=summ.get("planner_fewest"),
-                    served_after_first=[round(x, 3) for x in frac],
-                    first_over_straight=[None if x is None else round(x, 3) for x in ratio],
-                    outage_after_events=events,
-                    duration_s=summ.get("duration_s"),
-                    wall_s=summ.get("wall_s"),
-                )
-            )
-    return out
+    cases = [(f, seed, 60.0 if quick else None, kb.get(f.stem)) for f in files for seed in seeds]
+    if jobs <= 1:
+        return [_row(*c) for c in cases]
+    ctx = multiprocessing.get_context("spawn")  # a fresh interpreter per worker: no inherited state
+    with ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+        return list(pool.map(_row, *zip(*cases, strict=True)))
