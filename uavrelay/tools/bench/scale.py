@@ -222,7 +222,9 @@ def fleet_file(m: int, work: Path) -> Path:
 def run(runs: int = 3, quick: bool = False, long: bool = False) -> list[dict[str, Any]]:
     """The scale rows: per fleet, lockstep over min(runs, 3) runs and one realtime ×1 run (see the doc)."""
     fleets = (4,) if quick else FLEETS
-    lock_s, rt_s = (10.0, 10.0) if quick else (LOCK_S, RT_S)
+    # quick: 120 s of lockstep (a few wall seconds at M = 4: shorter ticking can fall between two of
+    # the CPU sampler's 0.25 s samples and show a process with no CPU), 10 s of realtime
+    lock_s, rt_s = (LOCK_S, 10.0) if quick else (LOCK_S, RT_S)
     n = 1 if quick else max(1, min(runs, 3))
     out: list[dict[str, Any]] = []
     with tempfile.TemporaryDirectory(prefix="uavrelay-bench-scale-") as d:
