@@ -34,9 +34,7 @@ PLANNED = LinkLimits(
 def loop(terrain: Terrain, frame: EnuFrame) -> LoopLog:
     site = SiteTerrain(terrain, frame)
     start = {u: np.array(p) for u, p in START.items()}
-    return run_closed_loop(
-        site, ItmModel(terrain, frame), LIMITS, start, PLAN, PLANNED, BASE, targets, STEPS
-    )
+    return run_closed_loop(site, ItmModel(terrain, frame), LIMITS, start, PLAN, PLANNED, BASE, targets, STEPS)
 
 
 def test_hard_limits_are_never_violated(loop: LoopLog) -> None:
