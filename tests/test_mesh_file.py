@@ -207,13 +207,13 @@ def test_two_routers_under_access_control_route_what_the_acl_allows(tmp_path: Pa
         buses += [uav2, world]
         got: list[str] = []
         world.session.declare_subscriber(keys.states("m"), lambda s: got.append(str(s.key_expr)))
-        world.session.liveliness().declare_subscriber(
-            keys.alive_all("m"), lambda s: got.append(str(s.key_expr))
-        )
+        # as the world and the ground station watch: with history, so a token that reached router A
+        # before this subscription did is still seen
+        world.watch_alive(keys.alive_all("m"), lambda key, alive: got.append(key))
         uav2.token(keys.alive("m", 2))
         deadline = time.monotonic() + 20.0  # the token and the state cross the routers' link
         while keys.state("m", 2) not in got or keys.alive("m", 2) not in got:
-            assert time.monotonic() < deadline, "UAV 2's state on router B never reached the world on A"
+            assert time.monotonic() < deadline, f"UAV 2 on router B never reached the world on A: {set(got)}"
             uav2.session.put(keys.state("m", 1), b"rogue")  # not its key: router B drops it
             uav2.session.put(keys.state("m", 2), b"own")
             time.sleep(0.2)  # the next try, bounded by the deadline
