@@ -80,11 +80,11 @@ class UavState:
 
 
 SLOT_RADIUS_M = 25.0  # the slot box's half-side by default
-ROADMAP_SLOT_RADIUS_M = 2.0  # ... under the "roadmap" planner, whose slots hold at their lattice point
+ROADMAP_SLOT_RADIUS_M = 0.25  # ... under the "roadmap" planner, whose slots hold at their lattice point
 
 
 def slot_radius_m(scn: Scenario) -> float:
-    """The slot box's half-side (m): mpc.slot_radius_m, else 25 m (2 m under the "roadmap" planner)."""
+    """The slot box's half-side (m): mpc.slot_radius_m, else 25 m (0.25 m under the "roadmap" planner)."""
     if scn.mpc.slot_radius_m is not None:
         return scn.mpc.slot_radius_m
     return ROADMAP_SLOT_RADIUS_M if scn.reconfiguration.planner == "roadmap" else SLOT_RADIUS_M

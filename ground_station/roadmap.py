@@ -116,7 +116,11 @@ def batched_losses(
 
 @dataclass(frozen=True)
 class RoadmapLosses:
-    """Losses among candidates (pair i < j, tx = i) and from the base to candidates (in base range)."""
+    """Losses among candidates (pair i < j) and from the base to candidates (in base range), dB.
+
+    Computed with tx = i (the base); with ``two_way_below_db``, the larger of both ways for links within
+    their limit one way.
+    """
 
     points: FloatArray  # (N, 3) ENU m
     pair_i: IntArray
@@ -133,16 +137,27 @@ def roadmap_losses(
     uav_range_m: float,
     base_range_m: float,
     batch_map: BatchMap | None = None,
+    two_way_below_db: tuple[float, float] | None = None,
 ) -> RoadmapLosses:
     """Compute the static losses: every candidate pair within uav_range_m, base → candidates within range.
 
     `batch_map`: how the pairs' batches are evaluated (``batched_losses``; None: in this process).
+    `two_way_below_db` = (UAV limit, base limit): a link whose loss one way is within its limit is
+    evaluated the other way too and keeps the larger loss (a relay hop carries both ways, and on
+    terrain profiles the two directions can differ by tens of dB: docs/planner.md).
     """
     i, j = candidate_pairs(points, uav_range_m)
     pair_loss = batched_losses(loss_fn, points[i], points[j], batch_map=batch_map)
     base = np.asarray(base_enu_m, dtype=np.float64)
     near = np.flatnonzero(np.linalg.norm(points - base, axis=1) <= base_range_m).astype(np.int64)
     base_loss = batched_losses(loss_fn, np.repeat(base[None, :], near.size, axis=0), points[near])
+    if two_way_below_db is not None:
+        back = np.flatnonzero(pair_loss <= two_way_below_db[0])
+        rev = batched_losses(loss_fn, points[j[back]], points[i[back]], batch_map=batch_map)
+        pair_loss[back] = np.maximum(pair_loss[back], rev)
+        b = np.flatnonzero(base_loss <= two_way_below_db[1])
+        rev_b = batched_losses(loss_fn, points[near[b]], np.repeat(base[None, :], b.size, axis=0))
+        base_loss[b] = np.maximum(base_loss[b], rev_b)
     return RoadmapLosses(points, i, j, pair_loss, near, base_loss)
 
 

@@ -6,7 +6,8 @@ before break, slots on the bus, resuming after a restart); the plan comes from
 
 - **Warm-up** (``warm_up``): the candidates' static losses from the cache (seconds) or computed
   (tens of seconds, in the ground station's warm-up thread), then the hop graph at
-  ``roadmap_margin_sigma`` × σ. Only candidate → target losses are computed per plan, for the
+  ``roadmap_margin_sigma`` × σ, and one at ``roadmap_wide_sigma`` × σ whose chains are taken first
+  (``ground_station.roadmap_tiers``). Only candidate → target losses are computed per plan, for the
   candidates within a target's range, and kept while the target stands still.
 - **Interim rule** before the first plan (``interim``): every UAV gets a slot where it is, at least
   ``HOLD_ABOVE_M`` above terrain + clearance and under the ceiling, and no link: it holds position.
@@ -39,6 +40,7 @@ from ground_station.roadmap_setup import (
     scenario_graph,
     static_losses,
 )
+from ground_station.roadmap_tiers import TieredCore
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
 from uavrelay.messages import Tick
@@ -103,7 +105,12 @@ class RoadmapMode(ChainMode):
             raise
         graph = scenario_graph(self.scn, losses, self.spec.margin_db)
         sep = max(MIN_SEP_M, free_space_range_m(self.scn.links.uav_min_loss_db, self.scn.propagation.f_mhz))
-        self.core = RoadmapCore(graph, losses.points, sep)
+        wide_db = self.scn.reconfiguration.roadmap_wide_sigma * max(self.scn.fading.shadowing_sigma_db, 0.0)
+        if wide_db > self.spec.margin_db:  # wide chains first (ground_station.roadmap_tiers)
+            wide = scenario_graph(self.scn, losses, wide_db)
+            self.core = TieredCore(graph, losses.points, sep, wide)
+        else:
+            self.core = RoadmapCore(graph, losses.points, sep)
         self.ready = True
         return True
 
@@ -121,7 +128,7 @@ class RoadmapMode(ChainMode):
         return self.held_slots
 
     def target_hops(self, l: int, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Candidates whose hop to target l at pos holds at the margin, and their margins (dB)."""
+        """Candidates whose hop to target l at pos holds at the margin both ways, and their margins (dB)."""
         key = (l, tuple(np.round(pos, 0)))
         hit = self._hops.get(key)
         if hit is not None:
@@ -134,6 +141,10 @@ class RoadmapMode(ChainMode):
         loss = np.zeros(0)
         if near.size:
             loss = np.asarray(self.model.loss_db(pts[near], np.repeat(pos[None, :], near.size, axis=0)))
+        back = np.flatnonzero(loss <= t.max_loss_db)  # both ways, as the static hops (roadmap_losses)
+        if back.size:
+            rev = self.model.loss_db(np.repeat(pos[None, :], back.size, axis=0), pts[near[back]])
+            loss[back] = np.maximum(loss[back], np.asarray(rev))
         ok = loss <= t.max_loss_db - self.spec.margin_db
         out = (near[ok].astype(np.int64), t.max_loss_db - self.spec.margin_db - loss[ok])
         self._hops = {k: v for k, v in self._hops.items() if k[0] != l or k == key}  # one moving column

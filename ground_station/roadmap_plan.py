@@ -216,7 +216,8 @@ class RoadmapCore:
         """_chain with new relays among the allowed candidates."""
         d_t = self.bfs(tgt.idx, allowed, k + 1)
         opts = self._options(st, allowed, d_t, tgt, k, old, share)
-        opts = [(o, n) for o, n in opts if o.new + n <= st.left]
+        # within the UAVs left, and off a prefix whose hops this graph does not hold (a wider graph's)
+        opts = [(o, n) for o, n in opts if o.new + n <= st.left and o.margin_db > -np.inf]
         if not opts:
             return None
         opts.sort(key=lambda on: (on[0].new + on[1], -on[0].reuse, -on[0].margin_db))

@@ -31,7 +31,7 @@ from ground_station.roadmap import (
 from ground_station.roadmap_cache import cache_path, cached_losses
 from uavrelay.scenario import Scenario
 
-CACHE_VERSION = 1
+CACHE_VERSION = 2
 DEFAULT_CACHE = Path.home() / ".cache" / "uavrelay" / "roadmap"
 ENV_CACHE = "UAVRELAY_ROADMAP_CACHE"
 LossFn = Callable[[np.ndarray, np.ndarray], np.ndarray]
@@ -124,7 +124,15 @@ def static_losses(
     return cached_losses(
         cache_dir,
         description(scn, spec),
-        lambda: roadmap_losses(points, base, loss_fn, spec.uav_range_m, spec.base_range_m, batch_map),
+        lambda: roadmap_losses(
+            points,
+            base,
+            loss_fn,
+            spec.uav_range_m,
+            spec.base_range_m,
+            batch_map,
+            two_way_below_db=(scn.links.uav_max_loss_db, scn.base.max_loss_db),
+        ),
     )
 
 

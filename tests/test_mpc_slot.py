@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from agents.mpc import MpcPlanner
-from agents.problem import LinkGoal, MpcSettings, UavState
+from agents.problem import ROADMAP_SLOT_RADIUS_M, LinkGoal, MpcSettings, UavState
 from splat.geo import EnuFrame
 from splat.itm import free_space_loss_db
 from splat.terrain import SiteTerrain, Terrain
@@ -54,3 +54,22 @@ def test_a_link_constraint_outweighs_the_slot() -> None:
     assert res.solved
     end = float(np.linalg.norm(res.positions_enu_m[-1] - base))
     assert end <= d + 30.0 + 5.0
+
+
+def test_a_roadmap_slot_holder_rests_at_the_lattice_point_not_a_box_corner() -> None:
+    """Under the roadmap planner a UAV comes to rest within ROADMAP_SLOT_RADIUS_M per axis of its slot.
+
+    The planner's losses hold at the lattice point; 2 m off it (a 2 m box's corner, where the MPC
+    stops) 0.75 % of the terrain links moved by more than 3 dB in a scan of islands_ne_m6 (one by
+    18.6 dB: a profile that then crossed other terrain samples), none at 0.5 m.
+    """
+    site = SiteTerrain(Terrain(np.full((300, 500), 50.0), 63.35, 10.30, 1200, "flat"), EnuFrame(63.40, 10.40))
+    settings = MpcSettings(slot_radius_m=ROADMAP_SLOT_RADIUS_M)
+    planner = MpcPlanner(UavLimits(26.9, 19.1), Airspace(), settings, site, FreeSpace())
+    slot = np.array([4000.0, 3500.0, 400.0])
+    state = UavState(slot + np.array([-180.0, 120.0, -40.0]), np.zeros(3))  # within slot_hold_m: no links
+    for _ in range(120):
+        res = planner.step(state, [], slot=slot)
+        state = UavState(res.positions_enu_m[0], res.velocities_mps[0])
+    assert np.abs(state.pos_enu_m - slot).max() <= ROADMAP_SLOT_RADIUS_M + 1e-6
+    assert np.linalg.norm(state.pos_enu_m - slot) <= 0.5 and np.abs(state.vel_prev_mps).max() < 0.05

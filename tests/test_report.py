@@ -42,3 +42,30 @@ def test_a_bad_results_file_is_one_error_and_the_old_page_is_kept(
     assert page.read_text() == "old page\n"
     assert main(["report", "--results", str(tmp_path / "none"), "--out", str(page)]) == 2
     assert "make bench" in capsys.readouterr().err
+
+
+def test_the_service_corpus_section_counts_the_goals_over_servable_targets(tmp_path: Path) -> None:
+    row = {
+        "case": "x/seed 3",
+        "seed": 3,
+        "targets": ["T1", "T2", "T3"],
+        "bound_k": [2, 4, None],  # T3: the bound says no chain reaches it
+        "planner_relays": [3, 6, 0],
+        "served_after_first": [0.95, 0.5, 0.0],
+        "first_over_straight": [1.2, 1.7, None],
+        "first_served_s": [100.0, 300.0, None],
+        # T1 served before the loss at 200 s, back after 12 s; T2 first served after it: not counted
+        "outage_after_events": [{"kind": "uav_lost", "t": 200.0, "uav": 1, "outage_s": [12.0, 100.0, 700.0]}],
+    }
+    results = tmp_path / "results"
+    results.mkdir()
+    rep = {"bench": "service --corpus", "cpu": "cpu", "date": "d", "commit": "c", "results": [row]}
+    (results / "service_corpus.json").write_text(json.dumps(rep))
+    page = tmp_path / "results.md"
+    assert main(["report", "--results", str(results), "--out", str(page)]) == 0
+    text = page.read_text()
+    assert "| ≥ 90% of the ticks after first service | 1 / 2 |" in text
+    assert "| first service ≤ 1.5× straight flight | 1 / 2 |" in text
+    assert "| relays within one of the bound's k_l | 1 / 2 |" in text  # T2: 6 relays against k = 4
+    assert "| served again ≤ 15 s after a UAV loss (targets served before it) | 1 / 1 |" in text
+    assert "| x/seed 3 | T3 | — | 0 | ✗ | ✗ | 700 |" in text

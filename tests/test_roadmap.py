@@ -183,3 +183,31 @@ def test_candidates_keep_clearance_and_ceiling() -> None:
     pts = candidates(spec, hill)
     assert np.all(pts[:, 2] >= hill(pts[:, 0], pts[:, 1]) + 100.0) and np.all(pts[:, 2] <= 600.0)
     assert not np.any(np.hypot(pts[:, 0] - 1500.0, pts[:, 1] - 1500.0) < 100.0)  # the hill top is too high
+
+
+def test_two_way_losses_keep_the_worse_direction_of_a_link_within_its_limit() -> None:
+    spec = LatticeSpec(400.0, 0.0, 1600.0, 0.0, 800.0, 600.0, 100.0)
+    pts = candidates(spec, _flat)
+    base = np.array([10.0, 10.0, 150.0])
+
+    def loss(tx: np.ndarray, rx: np.ndarray) -> np.ndarray:
+        """Distance-based, and 25 dB worse eastwards (tx west of rx): a direction artefact."""
+        east = tx[:, 0] < rx[:, 0] - 1.0
+        return 60.0 + np.linalg.norm(tx - rx, axis=1) / 20.0 + 25.0 * east
+
+    one = roadmap_losses(pts, base, loss, 900.0, 1500.0)
+    two = roadmap_losses(pts, base, loss, 900.0, 1500.0, two_way_below_db=(100.0, 100.0))
+    assert np.array_equal(one.pair_i, two.pair_i) and np.array_equal(one.base_idx, two.base_idx)
+    i, j = two.pair_i, two.pair_j
+    fwd = loss(pts[i], pts[j])
+    both = np.maximum(fwd, loss(pts[j], pts[i]))
+    within = fwd <= 100.0
+    assert within.any() and (~within).any()
+    assert np.allclose(two.pair_loss_db[within], both[within])  # worse of both ways
+    assert np.allclose(two.pair_loss_db[~within], fwd[~within])  # beyond the limit one way: as it was
+    assert np.all(two.pair_loss_db >= one.pair_loss_db) and np.any(two.pair_loss_db > one.pair_loss_db)
+    b = pts[two.base_idx]
+    fwd_b = loss(np.repeat(base[None, :], len(b), axis=0), b)
+    back_b = loss(b, np.repeat(base[None, :], len(b), axis=0))
+    expect = np.where(fwd_b <= 100.0, np.maximum(fwd_b, back_b), fwd_b)
+    assert np.allclose(two.base_loss_db, expect) and np.any(back_b > fwd_b)

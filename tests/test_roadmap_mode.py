@@ -194,3 +194,28 @@ def test_a_chain_grown_by_one_relay_shifts_its_uavs_one_slot_each(
     after = rm.plan_for(ids, pos, tg, tg, before)
     assert after.owner[0] == ids[3]  # the free UAV joins at the base's end, 1 km away
     assert [after.owner[c] for c in (1, 2, 3)] == ids[:3]  # the others move one slot on
+
+
+def test_every_planned_hop_holds_both_ways_on_the_terrain(
+    mode: tuple[Scenario, RoadmapMode, list[int]],
+) -> None:
+    """A relay hop carries both ways: each hop of a plan holds at the margin in either direction."""
+    scn, rm, _ = mode
+    assert rm.core is not None
+    model = build_world(scn).model
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
+    fleet = rm.plan_for(sorted(pos), pos, tg, tg, None)
+    base = np.asarray(scn.base.pos_enu_m, dtype=np.float64)
+    m = rm.spec.margin_db
+    checked = 0
+    for l, cs in enumerate(fleet.plan.chains):
+        for chain in cs:
+            ends = [base, *(rm.core.points[c] for c in chain), tg[l]]
+            limits = [scn.base.max_loss_db] + [scn.links.uav_max_loss_db] * (len(chain) - 1)
+            limits.append(scn.targets[l].max_loss_db)
+            a, b = np.array(ends[:-1]), np.array(ends[1:])
+            worst = np.maximum(model.loss_db(a, b), model.loss_db(b, a))
+            assert np.all(worst <= np.array(limits) - m + 1e-6), (l, chain, worst - np.array(limits))
+            checked += len(limits)
+    assert checked > 0

@@ -169,6 +169,7 @@ class ReconfigurationSpec:
     admit_p: float = checked(0.6, ge=0.0, le=1.0)  # "chains": ... and once the model gives it P ≥ this
     roadmap_step_m: float = checked(300.0, gt=0.0, le=400.0)  # "roadmap": the candidate lattice's x, y step
     roadmap_margin_sigma: float = checked(2.0, ge=0.0)  # "roadmap": every hop holds at this many σ
+    roadmap_wide_sigma: float = checked(0.0, ge=0.0)  # "roadmap": chains holding this many σ first (0: off)
     roadmap_redundancy: bool = True  # "roadmap": UAVs left over fly second, disjoint chains
 
 

@@ -15,6 +15,7 @@ from typing import Any
 
 from uavrelay.tools.bench.common import write_whole
 from uavrelay.tools.bench.scale_report import render_scale
+from uavrelay.tools.bench.service_report import render_service_corpus
 
 HEADER = """# Results
 
@@ -67,8 +68,13 @@ def render(results_dir: Path) -> str:
             raise ValueError(f"{f}: not a benchmark report ({exc})") from exc
         if not isinstance(rep, dict) or "bench" not in rep or "results" not in rep:
             raise ValueError(f"{f}: not a benchmark report (no 'bench' and 'results')")
-        scale = str(rep["bench"]).startswith("scale")  # pivoted by fleet size (scale_report)
-        parts.append(render_scale(rep, f.name) if scale else render_bench(rep, f.name))
+        name = str(rep["bench"])
+        if name.startswith("scale"):  # pivoted by fleet size (scale_report)
+            parts.append(render_scale(rep, f.name))
+        elif name == "service --corpus":  # the goals counted, then per target (service_report)
+            parts.append(render_service_corpus(rep, f.name))
+        else:
+            parts.append(render_bench(rep, f.name))
     return "\n".join(parts)
 
 

@@ -10,6 +10,7 @@ station plans before tick 0 and a run is the same for a seed. One row per scenar
   station's last plan, and k_l on the hop graph at that plan (its log's topology reasons);
 - ``served_after_first``: per target, the fraction of ticks served after its first service;
 - ``first_over_straight``: first service time over the straight-flight bound;
+- ``first_served_s``: per target, the time of its first service (None: never served);
 - ``outage_after_events``: per event (kind, t, UAV), seconds until each target is served again.
 """
 
@@ -168,6 +169,7 @@ def _row(f: Path, seed: int, duration: float | None, kb: list[int | None] | None
         planner_fewest=summ.get("planner_fewest"),
         served_after_first=[round(x, 3) for x in frac],
         first_over_straight=[None if x is None else round(x, 3) for x in ratio],
+        first_served_s=[r.get("first_served_t") for _, r in tg],
         outage_after_events=events,
         duration_s=summ.get("duration_s"),
         wall_s=summ.get("wall_s"),
