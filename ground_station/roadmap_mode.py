@@ -141,7 +141,8 @@ class RoadmapMode(ChainMode):
         loss = np.zeros(0)
         if near.size:
             loss = np.asarray(self.model.loss_db(pts[near], np.repeat(pos[None, :], near.size, axis=0)))
-        back = np.flatnonzero(loss <= t.max_loss_db)  # both ways, as the static hops (roadmap_losses)
+        # both ways, as the static hops (roadmap_losses): the other way for those that hold one way
+        back = np.flatnonzero(loss <= t.max_loss_db - self.spec.margin_db)
         if back.size:
             rev = self.model.loss_db(np.repeat(pos[None, :], back.size, axis=0), pts[near[back]])
             loss[back] = np.maximum(loss[back], np.asarray(rev))

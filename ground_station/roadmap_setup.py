@@ -83,6 +83,16 @@ def roadmap_spec(scn: Scenario, step_m: float, margin_sigma: float, slack_db: fl
     return RoadmapSpec(spec, margin, uav_range, base_range, slack_db)
 
 
+def two_way_caps_db(scn: Scenario, spec: RoadmapSpec) -> tuple[float, float]:
+    """Losses (UAV hop, base hop) at or below which a static link is evaluated both ways.
+
+    A hop is in the graph at the spec's margin only if it holds there both ways, so only links
+    within limit − margin one way need the other way: the graph is the same as with every link
+    evaluated both ways, at about half the extra cost.
+    """
+    return scn.links.uav_max_loss_db - spec.margin_db, scn.base.max_loss_db - spec.margin_db
+
+
 def description(scn: Scenario, spec: RoadmapSpec) -> dict[str, Any]:
     """What determines the static losses (the cache key)."""
     return {
@@ -92,6 +102,7 @@ def description(scn: Scenario, spec: RoadmapSpec) -> dict[str, Any]:
         "ppd": scn.terrain.ppd,
         "origin": [scn.origin.lat_deg, scn.origin.lon_deg],
         "lattice": dataclasses.asdict(spec.lattice),
+        "two_way_below_db": [round(x, 6) for x in two_way_caps_db(scn, spec)],
         "lift_m": LIFT_M,
         "radio": dataclasses.asdict(scn.radio_params()),
         "profile": scn.propagation.profile,
@@ -131,7 +142,7 @@ def static_losses(
             spec.uav_range_m,
             spec.base_range_m,
             batch_map,
-            two_way_below_db=(scn.links.uav_max_loss_db, scn.base.max_loss_db),
+            two_way_below_db=two_way_caps_db(scn, spec),
         ),
     )
 

@@ -36,7 +36,7 @@ UAV losses and joins. Each file says in its comments what it exercises. Made by
 
 For every scenario, `uavrelay bound` puts candidate relay points on a lattice over the airspace
 (x, y step {step:g} m; up to three heights per column: terrain + clearance + 10 m, mid, ceiling − 10 m),
-computes the ITM losses among them once (cached), keeps the hops that hold at a margin of 2σ
+computes the ITM losses among them once (cached), keeps the hops that hold at a margin of 2σ both ways
 below their limit (σ the scenario's shadowing), and counts the fewest relays k_l per target (the
 worst over its track for a moving target, sampled every 60 s) and the fewest for all targets
 together (a node-weighted Steiner tree). A target is servable when k_l ≤ the fleet after its
