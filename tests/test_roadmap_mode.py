@@ -85,8 +85,9 @@ def test_only_a_moving_target_s_column_is_recomputed(mode: tuple[Scenario, Roadm
     moved = [tg[0], tg[1] + np.array([240.0, 0.0, 0.0])]
     rm.plan_for(sorted(pos), pos, moved, moved, None)
     assert rm.core is not None
-    assert len(calls) == 1  # one batched call: the moved target's candidates
-    assert 0 < calls[0] < rm.core.points.shape[0]
+    # one batched call for the moved target's candidates, one the other way for those that hold
+    assert len(calls) == 2
+    assert 0 < calls[1] <= calls[0] < rm.core.points.shape[0]
 
 
 def test_the_interim_rule_holds_each_uav_at_a_safe_height(
