@@ -4,11 +4,12 @@ Every hop of a chain fails at a tick with probability Φ(−m/σ) under shadowin
 so a chain of h hops planned at 2σ each is out about h · 2.3 % of the ticks: a 5-relay chain about
 13 %, short of 90 % service however well it is flown. ``TieredCore`` holds two hop graphs on the same
 candidates: the scenario's margin (``roadmap_margin_sigma``, what the bound calls servable) and a
-wider one (``roadmap_wide_sigma``). Each chain is first sought on the wide graph, with at most one
-relay more than the target's fewest k_l at the base margin; only if there is none there (or not
-within the UAVs left) does it come from the base graph. If the plan with wide chains leaves a
-reachable target unserved that the base margin alone would serve, the plan at the base margin is
-taken instead (the fleet serves as many targets as it can first, then serves them well).
+wider one (``roadmap_wide_sigma``). Each chain is sought on both graphs, with at most one relay more
+than the target's fewest k_l at the base margin; the wide one is taken if it needs no more new
+relays than the base one (one more for a target without a previous chain), else the base one.
+If the plan with wide chains leaves a reachable target unserved that the base margin alone would
+serve, the plan at the base margin is taken instead (the fleet serves as many targets as it can
+first, then serves them well).
 
 Margins reported by a plan stay relative to the base margin, so wide and base chains compare.
 """
@@ -59,7 +60,7 @@ class TieredCore(RoadmapCore):
         share: bool,
         avoid: np.ndarray | None = None,
     ) -> tuple[Nodes, float, int] | None:
-        """A wide chain of at most k + 1 relays if one fits, else the base graph's (margin re base).
+        """The wide chain if it needs few enough new relays (above), else the base one (margin re base).
 
         A previous chain that still holds at the base margin but not at the wide one is kept as the
         base planner keeps it (repaired, or grown from its prefix): a chain in place is not traded
