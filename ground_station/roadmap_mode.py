@@ -23,6 +23,7 @@ before break, slots on the bus, resuming after a restart); the plan comes from
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,8 +32,9 @@ import numpy as np
 
 from ground_station.chain_mode import ChainMode
 from ground_station.planner import Slot, assign
-from ground_station.roadmap import BatchMap, free_space_range_m
+from ground_station.roadmap import LIFT_M, BatchMap, free_space_range_m
 from ground_station.roadmap_plan import RoadmapCore, RoadmapPlan, TargetHopSet
+from ground_station.roadmap_refine import Box, Hop, refine
 from ground_station.roadmap_setup import (
     default_cache_dir,
     is_cached,
@@ -204,9 +206,69 @@ class RoadmapMode(ChainMode):
             octagon = self.scn.mpc.speed_polygon == "octagon"
             got = assign(free, pos, speeds, core.points[todo], octagon)
             owner.update(zip(todo, got, strict=True))
-        slots = {owner[c]: _slot(core.points[c]) for c in nodes}
+        where = self.slot_points(plan, nodes, same, previous, now, ahead)
+        slots = {owner[c]: _slot(where[c]) for c in nodes}
         chains_uav = tuple(tuple(tuple(owner[v] for v in c) for c in cs) for cs in plan.chains)
         return RoadmapFleet(plan, chains_uav, owner, slots)
+
+    def slot_points(
+        self,
+        plan: RoadmapPlan,
+        nodes: list[int],
+        kept: list[int],
+        previous: RoadmapFleet | None,
+        now: list[np.ndarray],
+        ahead: list[np.ndarray],
+    ) -> dict[int, np.ndarray]:
+        """Each planned candidate's slot (ENU m): a kept one where it was; a new one at its lattice point,
+        moved to widen its hops (``ground_station.roadmap_refine``) unless ``roadmap_refine`` is off."""
+        core = self.core
+        assert core is not None
+        prev = (
+            {}
+            if previous is None
+            else {c: previous.slots[u] for c, u in previous.owner.items() if u in previous.slots}
+        )
+        pos = np.array(
+            [prev[c] if c in kept and c in prev else core.points[c] for c in nodes], dtype=np.float64
+        )
+        pos = pos.reshape(-1, 3)
+        movable = [k for k, c in enumerate(nodes) if not (c in kept and c in prev)]
+        if not self.scn.reconfiguration.roadmap_refine or not movable:
+            return dict(zip(nodes, pos, strict=True))
+        at = {c: k for k, c in enumerate(nodes)}
+        scn, a = self.scn, self.scn.airspace
+        base = np.asarray(scn.base.pos_enu_m, dtype=np.float64)[None, :]
+        hops: dict[tuple[object, ...], Hop] = {}
+        for l, cs in enumerate(plan.chains):
+            ends = np.stack([now[l], ahead[l]])
+            for ch in cs:
+                hops.setdefault(("base", ch[0]), Hop(at[ch[0]], None, base, scn.base.max_loss_db))
+                for u, v in itertools.pairwise(ch):
+                    key = ("uav", min(u, v), max(u, v))
+                    hops.setdefault(key, Hop(at[u], at[v], np.zeros((0, 3)), scn.links.uav_max_loss_db,
+                                             scn.links.uav_min_loss_db))  # fmt: skip
+                hops.setdefault(
+                    ("target", l, ch[-1]), Hop(at[ch[-1]], None, ends, scn.targets[l].max_loss_db)
+                )
+        step = self.spec.lattice.step_m
+        box = Box(
+            a.x_min_m,
+            a.x_max_m,
+            a.y_min_m,
+            a.y_max_m,
+            a.z_max_m,
+            a.clearance_m + LIFT_M,
+            LIFT_M,
+            step,
+            a.clearance_m,
+        )
+        out = refine(
+            pos, movable, list(hops.values()), np.zeros((0, 3)), self.model.loss_db,
+            self.site.height_bilinear_enu, box, step, max(scn.fading.shadowing_sigma_db, 0.0),
+            self.spec.margin_db, core.sep_m,
+        )  # fmt: skip
+        return dict(zip(nodes, out, strict=True))
 
     def _replan(self, tick: Tick, ids: list[int]) -> None:
         """A new plan for the UAVs `ids` at the tick's positions (``plan``, ``note``)."""

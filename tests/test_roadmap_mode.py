@@ -13,6 +13,7 @@ from system_util import ROOT
 from agents.__main__ import goals_from_topology
 from ground_station.roadmap_mode import RoadmapFleet, RoadmapMode
 from ground_station.roadmap_plan import RoadmapPlan, TargetHopSet
+from ground_station.roadmap_refine import fade_probability
 from uavrelay.messages import Tick, TopologyMsg
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
@@ -57,7 +58,7 @@ def _tick(scn: Scenario, pos: dict[int, np.ndarray]) -> Tick:
     )
 
 
-def test_a_plan_gives_each_relay_one_uav_and_a_slot_on_the_lattice(
+def test_a_plan_gives_each_relay_one_uav_and_a_slot_near_its_candidate(
     mode: tuple[Scenario, RoadmapMode, list[int]],
 ) -> None:
     scn, rm, _ = mode
@@ -68,16 +69,21 @@ def test_a_plan_gives_each_relay_one_uav_and_a_slot_on_the_lattice(
     relays = fleet.plan.relays
     assert sorted(fleet.owner) == sorted(relays)
     assert len(set(fleet.owner.values())) == len(relays)  # one UAV per relay
-    for c, u in fleet.owner.items():
-        assert np.allclose(fleet.slots[u], rm.core.points[c])
+    step = scn.reconfiguration.roadmap_step_m
+    for c, u in fleet.owner.items():  # on its candidate, or moved off it by at most a step (refined)
+        assert np.abs(np.asarray(fleet.slots[u])[:2] - rm.core.points[c][:2]).max() <= step + 1e-6
     for cs, us in zip(fleet.plan.chains, fleet.chains_uav, strict=True):
         assert [tuple(fleet.owner[v] for v in c) for c in cs] == list(us)
     again = rm.plan_for(sorted(pos), pos, tg, tg, fleet)
     assert again.owner == fleet.owner  # nothing changed: every UAV keeps its slot
 
 
-def test_only_a_moving_target_s_column_is_recomputed(mode: tuple[Scenario, RoadmapMode, list[int]]) -> None:
+def test_only_a_moving_target_s_column_is_recomputed(
+    mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
+) -> None:
     scn, rm, calls = mode
+    off = dataclasses.replace(scn.reconfiguration, roadmap_refine=False)  # the slots' own loss calls aside
+    monkeypatch.setattr(rm, "scn", dataclasses.replace(scn, reconfiguration=off))
     pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
     tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
     rm.plan_for(sorted(pos), pos, tg, tg, None)
@@ -220,3 +226,39 @@ def test_every_planned_hop_holds_both_ways_on_the_terrain(
             assert np.all(worst <= np.array(limits) - m + 1e-6), (l, chain, worst - np.array(limits))
             checked += len(limits)
     assert checked > 0
+
+
+def test_refined_slots_hold_every_hop_and_lose_fewer_ticks_to_shadowing(
+    mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """On the real tile: at the slots the plan's hops hold at the margin both ways, and the expected
+    faded hops per tick Σ Q(m / σ) are no more than at the lattice points (less somewhere)."""
+    scn, rm, _ = mode
+    model = build_world(scn).model
+    pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
+    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
+    base = np.asarray(scn.base.pos_enu_m, dtype=np.float64)
+    sigma = scn.fading.shadowing_sigma_db
+
+    def chain_margins(fleet: RoadmapFleet) -> list[np.ndarray]:
+        out = []
+        for l, cs in enumerate(fleet.chains_uav):
+            for chain in cs:
+                ends = [base, *(np.asarray(fleet.slots[u]) for u in chain), tg[l]]
+                limits = [scn.base.max_loss_db] + [scn.links.uav_max_loss_db] * (len(chain) - 1)
+                limits.append(scn.targets[l].max_loss_db)
+                a, b = np.array(ends[:-1]), np.array(ends[1:])
+                out.append(np.array(limits) - np.maximum(model.loss_db(a, b), model.loss_db(b, a)))
+        return out
+
+    refined = rm.plan_for(sorted(pos), pos, tg, tg, None)
+    off = dataclasses.replace(scn.reconfiguration, roadmap_refine=False)
+    monkeypatch.setattr(rm, "scn", dataclasses.replace(scn, reconfiguration=off))
+    lattice = rm.plan_for(sorted(pos), pos, tg, tg, None)
+    assert lattice.plan.chains == refined.plan.chains
+    got, ref = chain_margins(refined), chain_margins(lattice)
+    assert got and all((m >= rm.spec.margin_db - 1e-6).all() for m in got)
+    faded = [float(fade_probability(m, sigma).sum()) for m in got]
+    before = [float(fade_probability(m, sigma).sum()) for m in ref]
+    assert all(a <= b + 1e-12 for a, b in zip(faded, before, strict=True))
+    assert sum(faded) < sum(before)

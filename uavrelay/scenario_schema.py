@@ -171,6 +171,7 @@ class ReconfigurationSpec:
     roadmap_margin_sigma: float = checked(2.0, ge=0.0)  # "roadmap": every hop holds at this many σ
     roadmap_wide_sigma: float = checked(0.0, ge=0.0)  # "roadmap": chains holding this many σ first (0: off)
     roadmap_redundancy: bool = True  # "roadmap": UAVs left over fly second, disjoint chains
+    roadmap_refine: bool = True  # "roadmap": new slots moved off the lattice to widen their hops' margins
 
 
 @dataclass(frozen=True)
