@@ -31,10 +31,11 @@ from pathlib import Path
 import numpy as np
 
 from ground_station.chain_mode import ChainMode
+from ground_station.chains import Box
 from ground_station.planner import Slot, assign
 from ground_station.roadmap import LIFT_M, BatchMap, free_space_range_m
 from ground_station.roadmap_plan import RoadmapCore, RoadmapPlan, TargetHopSet
-from ground_station.roadmap_refine import Box, Hop, refine
+from ground_station.roadmap_refine import Hop, refine
 from ground_station.roadmap_setup import (
     default_cache_dir,
     is_cached,
@@ -224,16 +225,12 @@ class RoadmapMode(ChainMode):
         moved to widen its hops (``ground_station.roadmap_refine``) unless ``roadmap_refine`` is off."""
         core = self.core
         assert core is not None
-        prev = (
-            {}
-            if previous is None
-            else {c: previous.slots[u] for c, u in previous.owner.items() if u in previous.slots}
-        )
-        pos = np.array(
-            [prev[c] if c in kept and c in prev else core.points[c] for c in nodes], dtype=np.float64
-        )
-        pos = pos.reshape(-1, 3)
-        movable = [k for k, c in enumerate(nodes) if not (c in kept and c in prev)]
+        held = {}  # kept candidates whose UAV had a slot: there
+        if previous is not None:
+            slot_of = {c: previous.slots.get(u) for c, u in previous.owner.items()}
+            held = {c: slot_of[c] for c in kept if slot_of.get(c) is not None}
+        pos = np.array([held.get(c, core.points[c]) for c in nodes], dtype=np.float64).reshape(-1, 3)
+        movable = [k for k, c in enumerate(nodes) if c not in held]
         if not self.scn.reconfiguration.roadmap_refine or not movable:
             return dict(zip(nodes, pos, strict=True))
         at = {c: k for k, c in enumerate(nodes)}
@@ -241,7 +238,7 @@ class RoadmapMode(ChainMode):
         base = np.asarray(scn.base.pos_enu_m, dtype=np.float64)[None, :]
         hops: dict[tuple[object, ...], Hop] = {}
         for l, cs in enumerate(plan.chains):
-            ends = np.stack([now[l], ahead[l]])
+            ends = np.unique(np.stack([now[l], ahead[l]]), axis=0)  # one end for a target standing still
             for ch in cs:
                 hops.setdefault(("base", ch[0]), Hop(at[ch[0]], None, base, scn.base.max_loss_db))
                 for u, v in itertools.pairwise(ch):
@@ -252,21 +249,12 @@ class RoadmapMode(ChainMode):
                     ("target", l, ch[-1]), Hop(at[ch[-1]], None, ends, scn.targets[l].max_loss_db)
                 )
         step = self.spec.lattice.step_m
-        box = Box(
-            a.x_min_m,
-            a.x_max_m,
-            a.y_min_m,
-            a.y_max_m,
-            a.z_max_m,
-            a.clearance_m + LIFT_M,
-            LIFT_M,
-            step,
-            a.clearance_m,
-        )
+        # the candidates' height band (ground_station.roadmap.candidates)
+        box = Box(a.x_min_m, a.x_max_m, a.y_min_m, a.y_max_m, a.z_max_m - LIFT_M, a.clearance_m + LIFT_M)
         out = refine(
             pos, movable, list(hops.values()), np.zeros((0, 3)), self.model.loss_db,
             self.site.height_bilinear_enu, box, step, max(scn.fading.shadowing_sigma_db, 0.0),
-            self.spec.margin_db, core.sep_m,
+            self.spec.margin_db, core.sep_m, reach_m=step, clear_m=a.clearance_m,
         )  # fmt: skip
         return dict(zip(nodes, out, strict=True))
 

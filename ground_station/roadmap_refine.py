@@ -26,6 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.special import ndtr
+
+from ground_station.chains import Box
 
 FloatArray = NDArray[np.float64]
 LossFn = Callable[[FloatArray, FloatArray], FloatArray]  # (n, 3) tx, (n, 3) rx ENU m → (n,) dB
@@ -56,27 +59,12 @@ class Hop:
     floor_db: float = -math.inf
 
 
-@dataclass(frozen=True)
-class Box:
-    """Where a slot may be: the airspace's x, y bounds, the lattice's heights (m), the move's reach."""
-
-    x_min_m: float
-    x_max_m: float
-    y_min_m: float
-    y_max_m: float
-    z_max_m: float
-    floor_above_m: float  # clearance + LIFT_M: the lowest slot this far above terrain
-    lift_m: float  # the highest slot this far below z̄
-    reach_m: float  # a slot stays within this (horizontal, each axis) of its candidate
-    clear_m: float = 0.0  # the straight line from the candidate to the slot keeps this above terrain
-
-
 def fade_probability(margin_db: FloatArray, sigma_db: float) -> FloatArray:
     """Q(m / σ): the chance that shadowing of σ dB breaks a hop of margin m dB in a tick (elementwise)."""
     m = np.asarray(margin_db, dtype=np.float64)
     if sigma_db <= 0.0:
         return (m < 0.0).astype(np.float64)
-    return 0.5 * np.vectorize(math.erfc)(m / (sigma_db * math.sqrt(2.0)))
+    return np.asarray(ndtr(-m / sigma_db), dtype=np.float64)  # as planner.service_probability's Φ
 
 
 def refine(
@@ -91,8 +79,14 @@ def refine(
     sigma_db: float,
     margin_db: float,
     sep_m: float,
+    reach_m: float | None = None,
+    clear_m: float = 0.0,
 ) -> FloatArray:
     """Refined positions (n, 3) of the relays at `pos` (n, 3): the `movable` ones moved, the others kept.
+
+    `box`: where a slot may be (x, y bounds; z between terrain + ``clearance_m`` and ``z_max_m``);
+    `reach_m`: how far (each horizontal axis) a slot may move from its candidate, default a step;
+    `clear_m`: the straight line from the candidate keeps this above terrain.
 
     `others` (k, 3): slots of UAVs outside these hops, kept `sep_m` away from. Relays with no hop between
     them move together (one loss call for a colour class of the hop graph); deterministic: the same
@@ -100,14 +94,13 @@ def refine(
     """
     out = np.array(pos, dtype=np.float64, copy=True)
     home = out.copy()
+    reach = step_m if reach_m is None else reach_m
     incident = {i: [h for h in hops if h.a == i or h.b == i] for i in movable}
     movers = [i for i in movable if incident[i]]
     if not movers:
         return out
     start = _margins(out, {i: out[i][None, :] for i in movers}, incident, loss_fn)
-    floor = {
-        i: np.minimum(m[0], margin_db) for i, m in start.items()
-    }  # a hop keeps the margin or what it had
+    floor = {i: np.minimum(m[0], margin_db) for i, m in start.items()}  # the margin, or what it had
     groups = _colours(movers, hops)
     for level in LEVELS:
         h = step_m / level
@@ -115,24 +108,14 @@ def refine(
         for _ in range(MAX_PASSES):
             moved = False
             for group in groups:
-                trials = {
-                    i: np.vstack(
-                        [
-                            out[i][None, :],
-                            _feasible(out[i] + offsets, home[i], out, i, others, height, box, sep_m),
-                        ]
-                    )
+                trials = {  # row 0: where it is
+                    i: np.vstack([out[i], _feasible(out[i] + offsets, home[i], out, i, others, height,
+                                                    box, sep_m, reach, clear_m)])
                     for i in group
-                }
+                }  # fmt: skip
                 got = _margins(out, trials, incident, loss_fn)
                 for i in group:
-                    m = got[i]  # (1 + t, hops): row 0 is where it is
-                    ok = np.all(m >= floor[i][None, :] - 1e-9, axis=1)
-                    cost = np.where(ok, fade_probability(m, sigma_db).sum(axis=1), np.inf)
-                    cost[0] = min(cost[0], float(fade_probability(m[0], sigma_db).sum()))
-                    for j in np.argsort(cost[1:], kind="stable") + 1:
-                        if not cost[j] < cost[0] - 1e-6:
-                            break
+                    for j in _better(got[i], floor[i], sigma_db):
                         if _apart(trials[i][j], out, i, others, sep_m):
                             out[i] = trials[i][j]
                             moved = True
@@ -140,6 +123,15 @@ def refine(
             if not moved:
                 break
     return out
+
+
+def _better(margins: FloatArray, floor: FloatArray, sigma_db: float) -> list[int]:
+    """Rows of a (1 + t, hops) margin array (row 0: where the relay is) with fewer expected faded hops
+    than row 0 and every hop at its floor, best first."""
+    cost = fade_probability(margins, sigma_db).sum(axis=1)
+    ok = np.all(margins >= floor[None, :] - 1e-9, axis=1)
+    rows = [int(j) for j in np.argsort(cost[1:], kind="stable") + 1]
+    return [j for j in rows if ok[j] and cost[j] < cost[0] - 1e-6]
 
 
 def _colours(nodes: Sequence[int], hops: Sequence[Hop]) -> list[list[int]]:
@@ -171,17 +163,20 @@ def _feasible(
     height: HeightFn,
     box: Box,
     sep_m: float,
+    reach_m: float,
+    clear_m: float,
 ) -> FloatArray:
-    """The trial points (t, 3) inside the box, within reach of home and sep_m from every other slot."""
+    """The trial points (t, 3) inside the box, within reach_m of home, on a line from home clear_m above
+    terrain, and sep_m from every other slot."""
     x, y, z = trial[:, 0], trial[:, 1], trial[:, 2]
     ground = np.asarray(height(x, y), dtype=np.float64)
     ok = (x >= box.x_min_m) & (x <= box.x_max_m) & (y >= box.y_min_m) & (y <= box.y_max_m)
-    ok &= (np.abs(x - home[0]) <= box.reach_m) & (np.abs(y - home[1]) <= box.reach_m)
-    ok &= (z >= ground + box.floor_above_m) & (z <= box.z_max_m - box.lift_m)
+    ok &= (np.abs(x - home[0]) <= reach_m) & (np.abs(y - home[1]) <= reach_m)
+    ok &= (z >= ground + box.clearance_m) & (z <= box.z_max_m)
     frac = np.linspace(0.0, 1.0, LINE_SAMPLES)[1:-1]
     line = home[None, None, :] + frac[None, :, None] * (trial - home)[:, None, :]  # (t, s, 3)
     under = np.asarray(height(line[..., 0].ravel(), line[..., 1].ravel()), dtype=np.float64)
-    ok &= (line[..., 2] >= under.reshape(line.shape[:2]) + box.clear_m).all(axis=1)
+    ok &= (line[..., 2] >= under.reshape(line.shape[:2]) + clear_m).all(axis=1)
     rest = np.concatenate([np.delete(pos, i, axis=0), others.reshape(-1, 3)], axis=0)
     if rest.shape[0]:
         d = np.linalg.norm(trial[:, None, :] - rest[None, :, :], axis=2)

@@ -9,12 +9,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ground_station.roadmap_refine import Box, Hop, LossFn, fade_probability, refine
+from ground_station.chains import Box
+from ground_station.roadmap_refine import Hop, LossFn, fade_probability, refine
 
 STEP_M = 300.0
 SIGMA_DB = 1.5
 MARGIN_DB = 3.0
-BOX = Box(-5000.0, 5000.0, -5000.0, 5000.0, 900.0, 110.0, 10.0, STEP_M)
+BOX = Box(-5000.0, 5000.0, -5000.0, 5000.0, 890.0, 110.0)  # slots 110 m above terrain, under 890 m
 
 
 def flat(x: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -77,8 +78,8 @@ def test_refined_slots_fade_less_and_keep_every_constraint(seed: int, n: int) ->
     after = margins(got, hops, loss)
     assert fade_probability(after, SIGMA_DB).sum() <= fade_probability(before, SIGMA_DB).sum() + 1e-12
     assert (after >= np.minimum(before, MARGIN_DB) - 1e-9).all()
-    assert (np.abs(got[:, :2] - relays[:, :2]) <= BOX.reach_m + 1e-9).all()
-    assert (got[:, 2] >= 100.0 + BOX.floor_above_m - 1e-9).all() and (got[:, 2] <= 890.0 + 1e-9).all()
+    assert (np.abs(got[:, :2] - relays[:, :2]) <= STEP_M + 1e-9).all()
+    assert (got[:, 2] >= 100.0 + BOX.clearance_m - 1e-9).all() and (got[:, 2] <= BOX.z_max_m + 1e-9).all()
     d = np.linalg.norm(got[:, None, :] - got[None, :, :], axis=2) + np.eye(n) * 1e9
     assert d.min() >= sep - 1e-9
     again = refine(
