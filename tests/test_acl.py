@@ -13,6 +13,7 @@ import json
 import queue
 import subprocess
 import sys
+import time
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -27,6 +28,7 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "paper_scenario1.toml"  # UAVs 1 to 4
 RUN = "acl"
 WAIT_S = 10.0
+RESEND_S = 0.5  # sent_until sends again after this long without the payload
 
 
 def raw_config(endpoint: str, login: tuple[str, str] | None) -> zenoh.Config:
@@ -105,6 +107,28 @@ def until(q: queue.Queue[tuple[str, bytes]], payload: bytes) -> list[tuple[str, 
             return seen
 
 
+def sent_until(q: queue.Queue[tuple[str, bytes]], payload: bytes, send: Any) -> list[tuple[str, bytes]]:
+    """Everything q received until payload arrived, `send()` repeated until then (fails after WAIT_S).
+
+    A subscription declared in one session reaches the router asynchronously, so a sample sent from
+    another session right after it can be routed before the router knows of it; sending again
+    until it arrives waits for that event, not for a fixed time.
+    """
+    seen: list[tuple[str, bytes]] = []
+    deadline = time.monotonic() + WAIT_S
+    while time.monotonic() < deadline:
+        send()
+        try:
+            while True:
+                item = q.get(timeout=RESEND_S)
+                seen.append(item)
+                if item[1] == payload:
+                    return seen
+        except queue.Empty:
+            continue
+    raise AssertionError(f"{payload!r} did not arrive within {WAIT_S} s; saw {seen}")
+
+
 def test_a_client_without_or_with_wrong_credentials_is_refused(router: Router) -> None:
     with pytest.raises(zenoh.ZError):
         zenoh.open(raw_config(router.endpoint, None))
@@ -167,10 +191,16 @@ def test_a_subscription_outside_the_role_receives_nothing(router: Router) -> Non
         spy.declare_subscriber(keys.tick(RUN), put),
     ]
     world_view = router.inbox("world", keys.states(RUN))  # the control: the world may read states
-    router.session("uav2").put(keys.state(RUN, 2), b"secret state")
-    assert until(world_view, b"secret state")  # routed by the router to every allowed subscriber
-    router.session("world").put(keys.tick(RUN), b"tick after")  # uav3 may read ticks
-    assert until(q, b"tick after") == [(keys.tick(RUN), b"tick after")]
+    secret = lambda: router.session("uav2").put(keys.state(RUN, 2), b"secret state")  # noqa: E731
+    assert sent_until(world_view, b"secret state", secret)  # routed to every allowed subscriber
+    tick = lambda: router.session("world").put(keys.tick(RUN), b"tick after")  # noqa: E731
+    got = sent_until(q, b"tick after", tick)  # uav3 may read ticks: its subscriptions are in place
+    # now that they are, a state once more, seen by the world, then a tick after it
+    router.session("uav2").put(keys.state(RUN, 2), b"secret again")
+    assert sent_until(world_view, b"secret again", lambda: None)
+    router.session("world").put(keys.tick(RUN), b"last tick")
+    got += sent_until(q, b"last tick", lambda: None)
+    assert {k for k, _ in got} == {keys.tick(RUN)}  # ticks only: no state ever reached uav3
 
 
 def test_liveliness_tokens_are_under_the_acl(router: Router) -> None:
