@@ -100,6 +100,7 @@ def test_straight_flight_counts_the_chain_that_first_served_the_target() -> None
     sim.adopt_topology(topo(2, 2))
     sim.uavs[1].pos = start[1] + np.array([6000.0, 0.0, 0.0])
     sim.uavs[2].pos = start[2] + np.array([3000.0, 0.0, 0.0])
-    v1 = scn.to_uav_limits(1).v_max_mps
-    assert sim.straight_flight_s(0) == pytest.approx(600.0 / v1 + sim.service_latency_s())
+    lim = scn.to_uav_limits(1)
+    v1, a1 = lim.v_xy_bar_mps, lim.accel_mps2[0]  # along x: the speed set's axis bound, from rest
+    assert sim.straight_flight_s(0) == pytest.approx(600.0 / v1 + v1 / (2 * a1) + sim.service_latency_s())
     assert sim.straight_flight_s(1) is None  # target 1: never served, no path in the final topology

@@ -53,6 +53,31 @@ class UavLimits:
         t = max(abs(dx_m), abs(dy_m)) / self.v_xy_bar_mps
         return max(t, (abs(dx_m) + abs(dy_m)) / self.v_diag_bar_mps)
 
+    def flight_time_s(self, d_enu_m: Sequence[float] | FloatArray) -> float:
+        """Least time (s) in which any flight from rest under (3)–(5) can cover the displacement d (3,) m,
+        terrain ignored: the straight-flight bound of first service.
+
+        The climb: from rest at Δ_z up to v̄_z. The horizontal leg, length d_h along the unit u: its average
+        velocity lies in the speed set (convex), so it takes ≥ d_h / r(u), r the set's reach along u; and the
+        velocity's component along u grows at most at the acceleration box's support along u and stays
+        under the speed set's support h(u). A leg of length d at speed ≤ v and acceleration ≤ a from rest
+        takes d/v + v/(2a), or √(2d/a) if it never reaches v (no braking at the end). The slower of the two
+        legs decides. Along an axis this is the straight flight's time; elsewhere up to ~5 % below it.
+        The world's integrator (x ← x + τ v, v updated first) may arrive up to half a tick τ sooner.
+        """
+        d = np.abs(np.asarray(d_enu_m, dtype=np.float64).reshape(3))
+        a = [float(x) for x in self.accel_mps2]
+        horizontal = 0.0
+        dh = float(math.hypot(d[0], d[1]))
+        if dh > 0.0:
+            ux, uy = float(d[0]) / dh, float(d[1]) / dh
+            c = self.v_xy_bar_mps
+            e = min(self.v_diag_bar_mps - c, c)  # the set's vertices (c, e), (e, c) in this quadrant
+            reach = min(c / max(ux, uy), self.v_diag_bar_mps / (ux + uy))
+            support = max(c * ux + e * uy, e * ux + c * uy)
+            horizontal = max(dh / reach, _leg_time_s(dh, support, a[0] * ux + a[1] * uy))
+        return max(horizontal, _leg_time_s(float(d[2]), self.vz_bar_mps, a[2]))
+
     @property
     def v_max_mps(self) -> float:
         """Total maximum speed √(S̄² + v̄_z²)."""
@@ -61,6 +86,15 @@ class UavLimits:
     def v_bounds(self) -> FloatArray:
         """Per-axis velocity bound (3,) m/s."""
         return np.array([self.v_xy_bar_mps, self.v_xy_bar_mps, self.vz_bar_mps])
+
+
+def _leg_time_s(d_m: float, v_mps: float, a_mps2: float) -> float:
+    """Least time (s) to cover d_m from rest at speed ≤ v_mps and acceleration ≤ a_mps2."""
+    if d_m <= 0.0:
+        return 0.0
+    if d_m >= v_mps**2 / (2.0 * a_mps2):
+        return d_m / v_mps + v_mps / (2.0 * a_mps2)
+    return math.sqrt(2.0 * d_m / a_mps2)
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,7 @@ def apply_command(
     d = boxed - prev
     ad = a @ d
     room = np.maximum(b - a @ prev, 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         s_face = np.where(ad > 0.0, room / ad, np.inf)
     s = float(s_face.min(initial=np.inf))
     vel = boxed if s >= 1.0 else prev + s * d  # a lawful command is flown exactly as commanded

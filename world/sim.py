@@ -219,8 +219,9 @@ class WorldSim:
 
     def straight_flight_s(self, target: int) -> float | None:
         """Time (s) at which the relays that first served a target can first be where they served it: each
-        UAV's start time plus its straight flight at full speed from its start to that position; the latest,
-        plus the service latency (``service_latency_s``).
+        UAV's start time plus its least flight time from rest at its start to that position under its hard
+        limits (``UavLimits.flight_time_s``: straight, at the speed set's and the acceleration's bounds,
+        terrain ignored); the latest, plus the service latency (``service_latency_s``).
 
         A target never served: the same for the relays of the final topology's paths to it, at their final
         positions (the chain a first service would have waited for).
@@ -233,8 +234,7 @@ class WorldSim:
             where = {u: self.uavs[u].pos for u in uavs if u in self.uavs}
         times = [
             self.uav_rows[u].start_t_s
-            + float(np.linalg.norm(p - np.asarray(self.uav_rows[u].start_enu_m)))
-            / self.scn.to_uav_limits(u).v_max_mps
+            + self.scn.to_uav_limits(u).flight_time_s(p - np.asarray(self.uav_rows[u].start_enu_m))
             for u, p in where.items()
         ]
         return max(times) + self.service_latency_s() if times else None
