@@ -15,6 +15,7 @@ import numpy as np
 
 from agents.mpc import MpcPlanner, MpcResult
 from agents.problem import LinkGoal, UavState, mpc_settings
+from agents.route import Router
 from agents.standby import Hop, standby_hop
 from splat.pathloss import PathLossModel
 from uavrelay import keys
@@ -207,6 +208,7 @@ def main(argv: list[str] | None = None) -> int:
             clock=time.perf_counter,
             cpu_clock=time.thread_time,  # the step's own CPU, next to its wall time (a loaded machine)
         )
+        router = Router(world.site.height_bilinear_enu, scn.to_airspace())
     cfg = bus_config(args)
     bus = open_bus(cfg, "agents")
     ticks: queue.Queue[Tick] = queue.Queue()
@@ -253,8 +255,9 @@ def main(argv: list[str] | None = None) -> int:
             topo = adopted(tick)
             goals = goals_from_topology(scn, args.uav, topo, tick, world.model)
             slot = topo.slot_of(args.uav) if topo is not None and args.uav in topo.uavs else None
+            aim = router.aim(np.asarray(own.pos_enu_m, dtype=np.float64), slot, tick.t_s)  # around ridges
             res = planner.step(
-                UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev, slot
+                UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev, aim
             )
             prev = res
             v = res.v_apply_mps
