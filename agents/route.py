@@ -164,13 +164,15 @@ def _pair(idx: NDArray[np.int64], dx: int, dy: int) -> tuple[NDArray[np.int64], 
 @dataclass
 class Router:
     """A UAV's aim towards its slot, its route kept between ticks (searched again on a new slot or
-    after ``REROUTE_S``)."""
+    after ``REROUTE_S``). A clear line to the slot is checked again every ``REROUTE_S``, a blocked
+    one every call."""
 
     height: HeightFn
     air: Airspace
     _slot: FloatArray | None = None
     _route: FloatArray | None = None
     _found_t_s: float = -np.inf
+    _checked_t_s: float = -np.inf
     _blocked: bool = False
     routes: int = field(default=0)  # searches made
 
@@ -182,13 +184,11 @@ class Router:
         slot = np.asarray(slot, dtype=np.float64)
         new = self._slot is None or not np.allclose(slot, self._slot, atol=1.0)
         if new:
-            self._slot, self._route, self._blocked = (
-                slot,
-                None,
-                not line_clear(pos, slot, self.height, self.air),
-            )
-        if not self._blocked or line_clear(pos, slot, self.height, self.air):
-            self._blocked = False
+            self._slot, self._route = slot, None
+        if new or self._blocked or t_s - self._checked_t_s >= REROUTE_S:  # clear lines: now and then
+            self._blocked = not line_clear(pos, slot, self.height, self.air)
+            self._checked_t_s = t_s
+        if not self._blocked:
             return slot
         if self._route is None or t_s - self._found_t_s >= REROUTE_S:
             self._route, self._found_t_s = grid_route(pos, slot, self.height, self.air), t_s
