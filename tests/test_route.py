@@ -5,6 +5,8 @@ takes the relay that stood against a ridge (ridges_se_m16) to its slot."""
 from __future__ import annotations
 
 import itertools
+import tempfile
+from pathlib import Path
 
 import numpy as np
 from hypothesis import given, settings
@@ -125,3 +127,37 @@ def test_the_relay_held_against_a_ridge_on_a_corpus_tile_reaches_its_slot() -> N
             break
     assert np.linalg.norm(p - slot) < 1.0
     assert all(line_clear(a, b, h, air, margin_m=-MARGIN_M) for a, b in itertools.pairwise(track[1:]))
+
+
+def test_the_agents_mpc_reaches_that_slot_only_by_the_aim() -> None:
+    """The same relay flown by the agent's own MPC (no link goals, as a slot holder): pulled straight at
+    the slot it stays against the ridge; pulled at the aim it reaches the slot."""
+    from system_util import ROOT
+
+    from agents.mpc import MpcPlanner
+    from agents.problem import UavState, mpc_settings
+    from uavrelay.runtime import build_world
+    from uavrelay.scenario import load_scenario
+    from uavrelay.tools.bench.service_corpus import with_roadmap
+
+    text = with_roadmap((ROOT / "scenarios" / "corpus" / "ridges_se_m16.toml").read_text())
+    with tempfile.TemporaryDirectory() as d:
+        f = Path(d) / "ridges_se_m16.toml"
+        f.write_text(text)
+        scn = load_scenario(f)
+    world = build_world(scn)
+    slot = np.array([4188.0, -5719.0, 770.0])
+
+    def fly(route: bool, ticks: int) -> float:
+        mpc = MpcPlanner(scn.to_uav_limits(12), scn.to_airspace(), mpc_settings(scn), world.site, world.model)
+        router = Router(world.site.height_bilinear_enu, scn.to_airspace())
+        pos, vel, prev = np.array([3423.0, -4954.0, 800.0]), np.zeros(3), None
+        for k in range(ticks):
+            aim = router.aim(pos, slot, float(k)) if route else slot
+            prev = mpc.step(UavState(pos, vel), [], prev, aim)
+            vel = prev.v_apply_mps
+            pos = pos + scn.clock.tick_s * vel
+        return float(np.linalg.norm(pos - slot))
+
+    assert fly(route=False, ticks=60) > 1000.0
+    assert fly(route=True, ticks=150) < 5.0
