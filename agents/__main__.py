@@ -256,9 +256,7 @@ def main(argv: list[str] | None = None) -> int:
             goals = goals_from_topology(scn, args.uav, topo, tick, world.model)
             slot = topo.slot_of(args.uav) if topo is not None and args.uav in topo.uavs else None
             aim = router.aim(np.asarray(own.pos_enu_m, dtype=np.float64), slot, tick.t_s)  # around ridges
-            res = planner.step(
-                UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev, aim
-            )
+            res = planner.step(UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev, aim)
             prev = res
             v = res.v_apply_mps
             pos = np.asarray(own.pos_enu_m) + scn.clock.tick_s * v
