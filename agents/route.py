@@ -20,7 +20,7 @@ Pure: heights come from a function ``height(x_m, y_m) -> m`` (ENU, vectorised), 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -108,11 +108,9 @@ def _grid_route(
     gx, gy = np.meshgrid(xs, ys, indexing="ij")
     ground = np.asarray(height(gx.ravel(), gy.ravel()), dtype=np.float64).reshape(gx.shape)
     ok = ground + air.clearance_m + margin_m <= air.z_max_m
-    cell = lambda p: (  # noqa: E731
-        int(np.clip(round((p[0] - lo[0]) / cell_m), 0, len(xs) - 1)),
-        int(np.clip(round((p[1] - lo[1]) / cell_m), 0, len(ys) - 1)),
-    )
-    s, g = cell(start), cell(goal)
+    ends = np.rint((np.stack([start[:2], goal[:2]]) - lo) / cell_m)
+    ends = np.clip(ends, 0, [len(xs) - 1, len(ys) - 1]).astype(np.int64)
+    s, g = (int(ends[0, 0]), int(ends[0, 1])), (int(ends[1, 0]), int(ends[1, 1]))
     inner = ok & ~binary_dilation(~ok, structure=np.ones((3, 3), dtype=bool))
     for mask in (inner, ok):
         free = mask.copy()
@@ -174,7 +172,7 @@ class Router:
     _found_t_s: float = -np.inf
     _checked_t_s: float = -np.inf
     _blocked: bool = False
-    routes: int = field(default=0)  # searches made
+    routes: int = 0  # searches made
 
     def aim(self, pos: FloatArray, slot: FloatArray | None, t_s: float) -> FloatArray | None:
         """The point (3,) ENU m to pull the plan's end to: the slot, or a waypoint on the route to it."""

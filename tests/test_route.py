@@ -114,18 +114,7 @@ def test_the_relay_held_against_a_ridge_on_a_corpus_tile_reaches_its_slot() -> N
     h = build_world(scn).site.height_bilinear_enu
     pos, slot = np.array([3423.0, -4954.0, 800.0]), np.array([4188.0, -5719.0, 770.0])
     assert not line_clear(pos, slot, h, air, margin_m=0.0)
-    r = Router(h, air)
-    track, p = [pos], pos.copy()
-    for k in range(400):
-        aim = r.aim(p, slot, float(k))
-        assert aim is not None
-        d = aim - p
-        n = float(np.linalg.norm(d))
-        p = aim.copy() if n <= STEP_M else p + d * (STEP_M / n)
-        track.append(p.copy())
-        if np.linalg.norm(p - slot) < 1.0:
-            break
-    assert np.linalg.norm(p - slot) < 1.0
+    track = follow(Router(h, air), pos, slot, h, max_steps=400)  # raises if it never gets there
     assert all(line_clear(a, b, h, air, margin_m=-MARGIN_M) for a, b in itertools.pairwise(track[1:]))
 
 
