@@ -36,8 +36,8 @@ setup: $(STAMP)  ## create .venv and install the project (idempotent)
 # then the `serial` ones alone (wall-clock runs, the CPU hog). TEST_WORKERS=0 runs the first part in-process.
 TEST_WORKERS ?= 2
 test: $(STAMP)  ## run the test suite (the parallel part, then the serial one)
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not compose and not serial"
-	$(PY) -m pytest -q -m "serial and not compose"
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --durations=15 -m "not compose and not serial"
+	$(PY) -m pytest -q --durations=10 -m "serial and not compose"
 
 run: $(STAMP)  ## run paper scenario 1 as local processes (runs/<name>-<time>/)
 	$(VENV)/bin/uavrelay run $(SCENARIO)

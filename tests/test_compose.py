@@ -3,16 +3,24 @@
 `make test-compose` builds the image and runs this; `make test` deselects it (marker ``compose``). It
 needs docker and docker-compose (or the compose plugin): skipped without them, failed under CI=true.
 Every wait has a deadline and fails loudly; the compose project is unique and always taken down.
+
+The kill is a failover: it comes once every target is served. Paper scenario 1 serves its targets
+only after its own loss of UAV 4 at 120 s (first service at 129–141 s, lockstep), so a kill before
+that would time the first deployment of the UAVs left, not a failover (lockstep, UAV 4 lost at
+90–105 s: the last target first served 40–77 s later). The test therefore runs scenario 1 without
+its scheduled loss, in the compose file `uavrelay compose` writes for it, and kills UAV 4 instead.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
 import selectors
 import shutil
 import subprocess
+import sys
 import time
 from datetime import datetime
 from pathlib import Path
@@ -21,16 +29,17 @@ from typing import Any
 import pytest
 from test_recording import sim_times
 
+from uavrelay.scenario import load_scenario
+
 pytestmark = pytest.mark.compose
 
 ROOT = Path(__file__).resolve().parents[1]
 IMAGE = os.environ.get("UAVRELAY_IMAGE", "uavrelay:latest")  # the compose file reads it too
 SPEED = 10.0  # realtime ×10: the 300 s scenario takes 30 s of wall time
-# The agent whose container is killed: UAV 4, at 90 s, before the scenario's own loss of it at 120 s.
-# Killing another UAV would leave two after 120 s, and the chain planner then serves one target well
-# rather than both badly (design.md §5): "every target served again" would not hold by design.
+# The agent whose container is killed: UAV 4, the one the scenario itself loses at 120 s (its loss is
+# taken out of the scenario the test runs), once the ground station has admitted a chain for each target.
 KILLED = 4
-KILL_AFTER_S = 90  # simulated seconds: killed once the world has logged this tick
+SCENARIO = ROOT / "scenarios" / "paper_scenario1.toml"
 DETECT_S = 2.0  # wall seconds from the kill to the detection
 SERVED_AGAIN_S = 60.0  # simulated seconds from the kill until every target is served again
 
@@ -69,35 +78,61 @@ def unix_s(stamp: str) -> float:
 def wait_for_line(cid: str, text: str, timeout_s: float) -> None:
     """Follow a container's output (`docker logs -f`) until a line holds text; fail loudly if the
     deadline passes or the output ends (the container stopped) first."""
+    wait_for_lines(cid, [text], timeout_s)
+
+
+def wait_for_lines(cid: str, texts: list[str], timeout_s: float, within: str = "") -> None:
+    """``wait_for_line`` until every text has been seen, each in a line that also holds ``within``."""
     p = subprocess.Popen(
         ["docker", "logs", "-f", cid], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
     )
     assert p.stdout is not None
     seen: list[str] = []
+    left_texts = list(texts)
     deadline = time.monotonic() + timeout_s
     try:
         with selectors.DefaultSelector() as sel:
             sel.register(p.stdout, selectors.EVENT_READ)
-            while True:
+            while left_texts:
                 left = deadline - time.monotonic()
                 if left <= 0 or not sel.select(timeout=left):
-                    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {text!r}")
+                    raise AssertionError(f"timed out after {timeout_s:.0f} s waiting for {left_texts!r}")
                 line = p.stdout.readline()
                 if not line:
-                    raise AssertionError(f"output ended before {text!r}:\n{''.join(seen[-40:])}")
+                    raise AssertionError(f"output ended before {left_texts!r}:\n{''.join(seen[-40:])}")
                 seen.append(line)
-                if text in line:
-                    return
+                if within in line:
+                    left_texts = [t for t in left_texts if t not in line]
     finally:
         p.kill()
         p.wait()
 
 
-class Compose:
-    """One compose project (a unique name) of the committed docker-compose.yml."""
+def without_events(scenario: Path, out_dir: Path) -> Path:
+    """A copy of a scenario file in out_dir with its ``[[events]]`` tables left out (the same name);
+    checked: it loads, has no events, and is otherwise the scenario."""
+    lines = scenario.read_text().splitlines(keepends=True)
+    kept, skipping = [], False
+    for line in lines:
+        header = line.lstrip().startswith("[")
+        if header:
+            skipping = line.split("#")[0].strip() == "[[events]]"
+        if not skipping:
+            kept.append(line)
+    out = out_dir / scenario.name
+    out.write_text("".join(kept))
+    a, b = load_scenario(scenario), load_scenario(out)
+    assert a.events and not b.events and dataclasses.replace(a, events=b.events) == b
+    return out
 
-    def __init__(self, cmd: list[str], project: str, env: dict[str, str]) -> None:
-        self.base = [*cmd, "-p", project, "-f", str(ROOT / "docker-compose.yml")]
+
+class Compose:
+    """One compose project (a unique name) of a compose file, by default the committed docker-compose.yml."""
+
+    def __init__(
+        self, cmd: list[str], project: str, env: dict[str, str], file: Path = ROOT / "docker-compose.yml"
+    ) -> None:
+        self.base = [*cmd, "-p", project, "-f", str(file)]
         self.env = env
         self.ids: dict[str, str] = {}
 
@@ -140,16 +175,28 @@ def test_killing_an_agent_container_fails_over(tmp_path: Path) -> None:
         pytest.fail(f"no image {IMAGE}: build it with `make image` (make test-compose does)")
     runs = tmp_path / "runs"
     runs.mkdir()
+    (tmp_path / "scenarios").mkdir()
+    scenario = without_events(SCENARIO, tmp_path / "scenarios")
+    file = tmp_path / "docker-compose.yml"
+    made = subprocess.run(
+        [sys.executable, "-m", "uavrelay.tools.cli", "compose", str(scenario), "--out", str(file)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert made.returncode == 0, made.stderr
     run = f"compose-test-{os.getpid()}"
     env = {**os.environ, "UAVRELAY_RUNS": str(runs), "UAVRELAY_RUN": run, "UAVRELAY_SPEED": str(SPEED)}
-    c = Compose(cmd, f"uavrelay-test-{os.getpid()}", env)
+    c = Compose(cmd, f"uavrelay-test-{os.getpid()}", env, file)
     out = runs / run
     t_start = time.monotonic()
     try:
         c.run("up", "-d", timeout_s=600.0)  # the creds one-shot, then the router, then the rest
         c.collect_ids()
 
-        wait_for_line(c.ids["world"], f"t={KILL_AFTER_S} s ", 240.0)
+        # once a chain of every target is routed (the ground station logs "topology vN (admitted T1 [...])")
+        targets = [t.name for t in load_scenario(scenario).targets]
+        wait_for_lines(c.ids["ground-station"], [f"{n} [" for n in targets], 240.0, within="admitted")
         t_before = time.time()
         c.run("kill", f"uav-{KILLED}")
         t_after = time.time()
@@ -178,7 +225,8 @@ def test_killing_an_agent_container_fails_over(tmp_path: Path) -> None:
         lost = [e for e in s["events"] if e["kind"] == "uav_lost" and e["uav"] == KILLED]
         assert len(lost) == 1, s["events"]
         ev = lost[0]
-        assert KILL_AFTER_S <= ev["t"] < 120.0, ev
+        for name, t in s["targets"].items():  # a failover: every target was served just before the loss
+            assert "1" in t["served_timeline"][max(0, int(ev["t"]) - 10) : int(ev["t"])], (name, ev)
         assert ev["detected_t"] is not None and ev["reconfigured_t"] is not None, ev
         # within one tick (the ground station may see the token go one tick before the world does)
         assert abs(ev["detected_t"] - ev["t"]) <= 1.0 and abs(ev["reconfigured_t"] - ev["t"]) <= 1.0, ev
@@ -189,7 +237,6 @@ def test_killing_an_agent_container_fails_over(tmp_path: Path) -> None:
         assert topo, s["reconfigurations"]
         assert all(KILLED not in [int(u) for u in p[1]] for p in topo[0]["paths"]), topo[0]
         assert all(o <= SERVED_AGAIN_S for o in ev["outage_s"]), ev
-        # the scenario's own loss of UAV 4 at 120 s finds it gone already: no second event (len(lost) == 1)
 
         times, static = sim_times(out / "recording.rrd")
         assert {"world/terrain", "world/base"} <= static
