@@ -24,14 +24,24 @@ def _summary(out: Path) -> dict:
     return json.loads((out / "summary.json").read_text())
 
 
+# Lockstep is bit for bit while no tick closes at its deadline (a tick closed without a report or the
+# ground station's acknowledgement goes on without it). The scenario's 5 s guards against a frozen
+# process; on a loaded machine the station's reconfiguration (about 1 s of CPU at t = 60 s) can take
+# longer, so this test runs the scenario with a deadline no healthy run reaches.
+DEADLINE_S = 120.0
+
+
 def test_lockstep_runs_are_identical(tmp_path: Path) -> None:
+    text = Path("scenarios/paper_scenario1.toml").read_text()
+    assert "lockstep_deadline_s = 5.0" in text
+    scenario = tmp_path / "paper_scenario1.toml"
+    scenario.write_text(text.replace("lockstep_deadline_s = 5.0", f"lockstep_deadline_s = {DEADLINE_S}"))
     runs = []
     for name in ("a", "b"):
         out = tmp_path / name
-        assert (
-            launch_run(Path("scenarios/paper_scenario1.toml"), out, "lockstep", None, 130.0, quiet=True) == 0
-        )
+        assert launch_run(scenario, out, "lockstep", None, 130.0, quiet=True) == 0
         s = _summary(out)
+        assert (s["missed_reports"], s["missed_acks"]) == (0, 0), name
         runs.append(
             ({k: v for k, v in s.items() if k not in TIMING_KEYS}, (out / "trajectories.csv").read_text())
         )
@@ -46,7 +56,7 @@ def test_lockstep_runs_are_identical(tmp_path: Path) -> None:
         "accel_mps2": pytest.approx(0, abs=1e-6),
     }
     # the outage diagnosis counts the same service as the world's metric
-    why = diagnose(tmp_path / "a", Path("scenarios/paper_scenario1.toml"))["targets"]
+    why = diagnose(tmp_path / "a", scenario)["targets"]
     for name, t in s["targets"].items():
         if t["first_served_t"] is None:
             continue

@@ -312,10 +312,13 @@ class WorldShell:
                     self.scn.clock.lockstep_deadline_s,
                 )
                 if not done and not self.stop.is_set():
+                    no_ack = k not in self.acks and self.gs_alive
+                    self.sim.metrics.missed_acks += int(no_ack)
                     self.log.warning(
-                        "tick %d: deadline passed, missing %s",
+                        "tick %d: deadline passed, missing %s%s",
                         k,
                         sorted(set(live) - set(self.reports.get(k, {}))),
+                        " and the ground station's acknowledgement" if no_ack else "",
                     )
             else:
                 next_wall = wall0 + (k + 1) * ts / max(self.speed, 1e-9)

@@ -48,6 +48,7 @@ class RunMetrics:
     late_reports: int = 0  # of those, reports that came after their tick had closed (not applied)
     reports_by_uav: dict[int, dict[str, int]] = field(default_factory=dict)  # uav → missed, late
     late_ticks: int = 0  # realtime: ticks the world itself published behind the wall clock
+    missed_acks: int = 0  # lockstep: ticks closed at the deadline without the ground station's ack
     step_cpu_ms: list[float] = field(default_factory=list)  # the agents' own CPU per step
     solve_cpu_ms: list[float] = field(default_factory=list)
     command_breaches: dict[int, int] = field(default_factory=dict)  # uav → commands held to its limits
@@ -166,6 +167,7 @@ class RunMetrics:
             "late_reports": self.late_reports,
             "reports_by_uav": {str(u): n for u, n in sorted(self.reports_by_uav.items())},
             "late_ticks": self.late_ticks,
+            "missed_acks": self.missed_acks,
             "timers_ms": {
                 name: _spread(v)
                 for name, v in (
