@@ -283,8 +283,9 @@ class RoadmapCore:
         The primary chains are placed in priority order: fewest relays first. When that order leaves
         a reachable target unserved, the reverse order (the costliest first, so the cheaper ones branch
         off its chain) and the previous plan's order are tried too; the plan serving most targets wins,
-        ties to the previous order (a target being served or flown to is not dropped for another), then
-        to the fewest relays, then to the first tried.
+        ties to the one keeping most of the previous plan's targets (a target being served or flown to
+        is not dropped for one not yet planned), then to the fewest relays (spares left for second
+        chains and repairs), then to the previous order, then to the first tried.
         """
         n_t = len(hops)
         fewest = [self._fewest(h) for h in hops]
@@ -308,9 +309,12 @@ class RoadmapCore:
                     orders.append(o)
                     tried.append(self._primaries(o, hops, fewest, budget, previous, mine, share))
 
-            def key(i: int) -> tuple[int, bool, int, int]:
-                served = sum(1 for cs in tried[i][1] if cs)
-                return (-served, orders[i] != prev_order, len(tried[i][0].used), i)
+            had = {l for l in range(n_t) if previous is not None and _old(previous, l, 0)}
+
+            def key(i: int) -> tuple[int, int, int, bool, int]:
+                served = [l for l, cs in enumerate(tried[i][1]) if cs]
+                kept = sum(1 for l in served if l in had)
+                return (-len(served), -kept, len(tried[i][0].used), orders[i] != prev_order, i)
 
             best = tried[min(range(len(tried)), key=key)]
         st, chains, margins, order = best

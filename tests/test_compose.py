@@ -178,12 +178,8 @@ def test_killing_an_agent_container_fails_over(tmp_path: Path) -> None:
     (tmp_path / "scenarios").mkdir()
     scenario = without_events(SCENARIO, tmp_path / "scenarios")
     file = tmp_path / "docker-compose.yml"
-    made = subprocess.run(
-        [sys.executable, "-m", "uavrelay.tools.cli", "compose", str(scenario), "--out", str(file)],
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    cli = [sys.executable, "-m", "uavrelay.tools.cli", "compose"]  # the user's command writes the file
+    made = subprocess.run([*cli, str(scenario), "--out", str(file)], capture_output=True, text=True)
     assert made.returncode == 0, made.stderr
     run = f"compose-test-{os.getpid()}"
     env = {**os.environ, "UAVRELAY_RUNS": str(runs), "UAVRELAY_RUN": run, "UAVRELAY_SPEED": str(SPEED)}

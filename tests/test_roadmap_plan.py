@@ -226,3 +226,21 @@ def test_a_target_being_served_is_not_dropped_for_an_equal_count() -> None:
     previous = RoadmapPlan((((0, 1, 2),), ()), ((2.0,), ()), (3, 2), (0, 1))
     kept = core.plan([x, y], budget=3, previous=previous, redundancy=False)
     assert kept.chains[0] == ((0, 1, 2),) and not kept.chains[1]
+
+
+def test_an_equal_count_keeps_the_previous_targets_then_the_fewest_relays() -> None:
+    # A needs 1 relay, B 3, C 4, on disjoint branches; 5 UAVs serve A with B or A with C. The previous
+    # plan served all three (a larger fleet) and placed C first. Both plans keep two of its targets;
+    # A with B leaves a UAV more for a second chain or a repair, whatever the previous order.
+    graph, pts = line_graph([(3, 4, 2.0), (4, 5, 2.0), (6, 7, 2.0), (7, 8, 2.0), (8, 9, 2.0)], 10, [0, 3, 6])
+    core = RoadmapCore(graph, pts, 100.0)
+    a, b, c = _hops([0], [3.0]), _hops([5], [2.0]), _hops([9], [2.0])
+    previous = RoadmapPlan(
+        (((0,),), ((3, 4, 5),), ((6, 7, 8, 9),)), ((3.0,), (2.0,), (2.0,)), (1, 3, 4), (2, 1, 0)
+    )
+    plan = core.plan([a, b, c], budget=5, previous=previous, redundancy=False)
+    assert plan.chains == (((0,),), ((3, 4, 5),), ())
+    # a target not planned before does not displace one that was, even where it is cheaper
+    only_c = RoadmapPlan(((), (), ((6, 7, 8, 9),)), ((), (), (2.0,)), (1, 3, 4), (2, 1, 0))
+    held = core.plan([a, b, c], budget=5, previous=only_c, redundancy=False)
+    assert held.chains == (((0,),), (), ((6, 7, 8, 9),))
