@@ -309,7 +309,7 @@ class RoadmapCore:
                     orders.append(o)
                     tried.append(self._primaries(o, hops, fewest, budget, previous, mine, share))
 
-            had = {l for l in range(n_t) if previous is not None and _old(previous, l, 0)}
+            had = {l for l in range(n_t) if _old(previous, l, 0)}
 
             def key(i: int) -> tuple[int, int, int, bool, int]:
                 served = [l for l, cs in enumerate(tried[i][1]) if cs]

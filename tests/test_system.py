@@ -26,7 +26,7 @@ def _summary(out: Path) -> dict:
 
 # Lockstep is bit for bit while no tick closes at its deadline (a tick closed without a report or the
 # ground station's acknowledgement goes on without it). The scenario's 5 s guards against a frozen
-# process; on a loaded machine the station's reconfiguration (about 1 s of CPU at t = 60 s) can take
+# process; on a loaded machine the station's reconfiguration (1.1 s of wall time at t = 60 s, quiet) can take
 # longer, so this test runs the scenario with a deadline no healthy run reaches.
 DEADLINE_S = 120.0
 
