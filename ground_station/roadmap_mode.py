@@ -13,7 +13,8 @@ before break, slots on the bus, resuming after a restart); the plan comes from
   ``HOLD_ABOVE_M`` above terrain + clearance and under the ceiling, and no link: it holds position.
 - **Targets**: a moving target's hop set holds both where it is now (extrapolated from its reports)
   and where it will be ``lookahead_s`` on; only its column of losses is recomputed.
-- **Slots → UAVs**: the UAVs of a target whose chains are unchanged keep their candidates; the other
+- **Slots → UAVs**: a chain the previous plan had for the same target keeps its live UAVs on their
+  candidates (so does a repaired one, and a target's chain when a join adds it a second); the other
   slots go to the UAVs not kept by a linear assignment on squared flight time at the speed limits
   (3)–(4) (a UAV already at a slot costs nothing there, so it keeps it unless a shift is faster).
 - **Repair**: a chain that lost a UAV stays the previous plan's chain (candidates, not UAVs), so the
@@ -43,6 +44,7 @@ from ground_station.roadmap_setup import (
     scenario_graph,
     static_losses,
 )
+from ground_station.roadmap_spares import spare_points
 from ground_station.roadmap_tiers import TieredCore
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
@@ -187,18 +189,20 @@ class RoadmapMode(ChainMode):
             prev_plan = previous.plan
         plan = core.plan(hops, len(ids), prev_plan, redundancy=self.scn.reconfiguration.roadmap_redundancy)
         nodes = plan.relays
-        # a target whose chains are unchanged (and all held) keeps its UAVs; the slots of the others
-        # (a chain extended for a moving target, repaired, or new) go by assignment to every UAV not
-        # kept, so a chain grown by one relay shifts its UAVs one slot each rather than one UAV flying
-        # its whole length
+        # a chain the previous plan had for the same target keeps the UAVs still alive on it, whatever
+        # else changed (a second chain added by a join, another target's chain re-planned): only a lost
+        # UAV's candidate is free. The slots of the other chains (extended for a moving target, or new)
+        # go by assignment to every UAV not kept, so a chain grown by one relay shifts its UAVs one slot
+        # each rather than one UAV flying its whole length
         old = previous.plan.chains if previous is not None else ()
-        same = [
+        same = list(dict.fromkeys(
             c
             for l, cs in enumerate(plan.chains)
-            if l < len(old) and cs == old[l] and all(v in prev_owner for ch in cs for v in ch)
             for ch in cs
+            if l < len(old) and ch in old[l]
             for c in ch
-        ]
+            if c in prev_owner
+        ))  # fmt: skip
         owner = {c: prev_owner[c] for c in same}
         free = [u for u in ids if u not in owner.values()]
         todo = [c for c in nodes if c not in owner]
@@ -209,6 +213,16 @@ class RoadmapMode(ChainMode):
             owner.update(zip(todo, got, strict=True))
         where = self.slot_points(plan, nodes, same, previous, now, ahead)
         slots = {owner[c]: _slot(where[c]) for c in nodes}
+        spares = [u for u in ids if u not in slots]
+        unplanned = any(not cs for cs in plan.chains)
+        if spares and nodes and unplanned and self.scn.reconfiguration.roadmap_spare_slots:
+            # standing by, a spare would fly towards a target the plan leaves unserved: it waits near
+            # the relays in use instead (ground_station.roadmap_spares)
+            at = spare_points(core.points, np.asarray(nodes, dtype=np.int64), len(spares), core.sep_m)
+            speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in spares}
+            octagon = self.scn.mpc.speed_polygon == "octagon"
+            got = assign(spares, pos, speeds, core.points[at], octagon) if len(at) else ()
+            slots.update({u: _slot(core.points[c]) for c, u in zip(at, got, strict=True)})
         chains_uav = tuple(tuple(tuple(owner[v] for v in c) for c in cs) for cs in plan.chains)
         return RoadmapFleet(plan, chains_uav, owner, slots)
 

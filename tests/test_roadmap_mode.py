@@ -262,3 +262,38 @@ def test_refined_slots_hold_every_hop_and_lose_fewer_ticks_to_shadowing(
     before = [float(fade_probability(m, sigma).sum()) for m in ref]
     assert all(a <= b + 1e-12 for a, b in zip(faded, before, strict=True))
     assert sum(faded) < sum(before)
+
+
+def test_a_second_chain_added_by_a_join_leaves_the_first_chain_s_uavs_in_place(
+    mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Squared flight time would swap them (0 + 0 + 400² + 400² m² > 100² + 300² + 100² + 300²)."""
+    scn, rm, _ = mode
+    assert rm.core is not None and len(scn.uavs) >= 4
+    # candidates a, b (the chain in service) and c, d (the second chain a join makes room for)
+    line = np.array([[0.0, 0.0, 800.0], [1000.0, 0.0, 800.0], [300.0, 0.0, 800.0], [1300.0, 0.0, 800.0]])
+    monkeypatch.setattr(rm.core, "points", line)
+    monkeypatch.setattr(rm, "hop_set", lambda l, now, ahead: TargetHopSet(np.zeros(0, np.int64), np.zeros(0)))
+    n_t = len(scn.targets)
+
+    def plan_of(*chains: tuple[int, ...]) -> RoadmapPlan:
+        return RoadmapPlan(
+            tuple((chains if l == 0 else ()) for l in range(n_t)),
+            tuple(((1.0,) * len(chains) if l == 0 else ()) for l in range(n_t)),
+            (2,) * n_t,
+            tuple(range(n_t)),
+        )
+
+    ids = [u.id for u in scn.uavs][:4]
+    owner = {0: ids[0], 1: ids[1]}
+    slots = {u: tuple(line[c]) for c, u in owner.items()}
+    chains_uav = tuple((((ids[0], ids[1]),) if l == 0 else ()) for l in range(n_t))
+    before = RoadmapFleet(plan_of((0, 1)), chains_uav, owner, slots)  # type: ignore[arg-type]
+    pos = {ids[0]: line[0], ids[1]: line[1], ids[2]: np.array([-100.0, 0.0, 800.0])}
+    pos[ids[3]] = np.array([900.0, 0.0, 800.0])
+    monkeypatch.setattr(rm.core, "plan", lambda *a, **k: plan_of((0, 1), (2, 3)))
+    tg = [np.zeros(3)] * n_t
+    after = rm.plan_for(ids, pos, tg, tg, before)
+    assert (after.owner[0], after.owner[1]) == (ids[0], ids[1])
+    assert {after.owner[2], after.owner[3]} == {ids[2], ids[3]}
+    assert after.chains_uav[0][0] == (ids[0], ids[1])

@@ -172,6 +172,7 @@ class ReconfigurationSpec:
     roadmap_wide_sigma: float = checked(0.0, ge=0.0)  # "roadmap": chains holding this many σ first (0: off)
     roadmap_redundancy: bool = True  # "roadmap": UAVs left over fly second, disjoint chains
     roadmap_refine: bool = True  # "roadmap": new slots moved off the lattice to widen their hops' margins
+    roadmap_spare_slots: bool = True  # "roadmap": with a target unplanned, spares wait near the relays
 
 
 @dataclass(frozen=True)
