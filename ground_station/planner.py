@@ -95,14 +95,20 @@ def assign(
     speeds: dict[int, tuple[float, float]],
     slots: FloatArray,
     octagon: bool = False,
+    weights: Sequence[float] | None = None,
 ) -> tuple[int, ...]:
-    """The UAV id of each slot (n, 3), minimising Σ flight time² (n ≤ number of UAVs)."""
+    """The UAV id of each slot (n, 3), minimising Σ w_slot · flight time² (n ≤ number of UAVs).
+
+    weights: per slot (default 1): a slot weighted more is filled by a nearer UAV first.
+    """
     if len(slots) == 0:
         return ()
     cost = np.array(
         [[flight_time_s(pos[u], s, *speeds[u], octagon) ** 2 for s in slots] for u in uav_ids],
         dtype=np.float64,
     )
+    if weights is not None:
+        cost = cost * np.asarray(weights, dtype=np.float64)[None, :]
     rows, cols = linear_sum_assignment(cost)
     out = [0] * len(slots)
     for r, c in zip(rows, cols, strict=True):

@@ -13,10 +13,13 @@ before break, slots on the bus, resuming after a restart); the plan comes from
   ``HOLD_ABOVE_M`` above terrain + clearance and under the ceiling, and no link: it holds position.
 - **Targets**: a moving target's hop set holds both where it is now (extrapolated from its reports)
   and where it will be ``lookahead_s`` on; only its column of losses is recomputed.
-- **Slots → UAVs**: a chain the previous plan had for the same target keeps its live UAVs on their
-  candidates (so does a repaired one, and a target's chain when a join adds it a second); the other
-  slots go to the UAVs not kept by a linear assignment on squared flight time at the speed limits
-  (3)–(4) (a UAV already at a slot costs nothing there, so it keeps it unless a shift is faster).
+- **Slots → UAVs**: a primary chain the previous plan had for the same target keeps its live UAVs
+  on their candidates (so does a repaired one, and a target's chain when a join adds it a second);
+  the other slots go to the UAVs not kept by a linear assignment on squared flight time at the speed
+  limits (3)–(4), a primary chain's slot weighted ``PRIMARY_WEIGHT`` times a second chain's (a UAV
+  already at a slot costs nothing there, so it keeps it unless a shift is faster).
+- **Spares**: UAVs with no relay slot wait where they shorten a chain's growth or a repair
+  (``spare_waits``, ``ground_station.roadmap_spares``), or stand by.
 - **Repair**: a chain that lost a UAV stays the previous plan's chain (candidates, not UAVs), so the
   planner keeps it when its hops still hold and the lost UAV's candidate goes to a free UAV: one UAV
   flies to fill the gap instead of a new chain being flown from scratch.
@@ -34,7 +37,7 @@ import numpy as np
 from ground_station.chain_mode import ChainMode
 from ground_station.chains import Box
 from ground_station.planner import Slot, assign
-from ground_station.roadmap import LIFT_M, BatchMap, free_space_range_m
+from ground_station.roadmap import LIFT_M, BatchMap, free_space_range_m, neighbours
 from ground_station.roadmap_plan import RoadmapCore, RoadmapPlan, TargetHopSet
 from ground_station.roadmap_refine import Hop, refine
 from ground_station.roadmap_setup import (
@@ -44,7 +47,7 @@ from ground_station.roadmap_setup import (
     scenario_graph,
     static_losses,
 )
-from ground_station.roadmap_spares import spare_points
+from ground_station.roadmap_spares import extension_point, spare_points
 from ground_station.roadmap_tiers import TieredCore
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
@@ -52,6 +55,7 @@ from uavrelay.messages import Tick
 from uavrelay.scenario import Scenario
 
 HOLD_ABOVE_M = 30.0  # the interim hold height: at least this far above terrain + clearance
+PRIMARY_WEIGHT = 10.0  # a primary chain's slot counts this many times a second chain's in the assignment
 MIN_SEP_M = 150.0  # two relays' candidates at least this far apart (and beyond the UAV–UAV lower bound)
 
 
@@ -153,7 +157,9 @@ class RoadmapMode(ChainMode):
             loss[back] = np.maximum(loss[back], np.asarray(rev))
         ok = loss <= t.max_loss_db - self.spec.margin_db
         out = (near[ok].astype(np.int64), t.max_loss_db - self.spec.margin_db - loss[ok])
-        self._hops = {k: v for k, v in self._hops.items() if k[0] != l or k == key}  # one moving column
+        mine = [k for k in self._hops if k[0] == l]
+        for k in mine[: max(0, len(mine) - 2)]:  # a moving target keeps its last three columns
+            del self._hops[k]
         self._hops[key] = out
         return out
 
@@ -189,19 +195,23 @@ class RoadmapMode(ChainMode):
             prev_plan = previous.plan
         plan = core.plan(hops, len(ids), prev_plan, redundancy=self.scn.reconfiguration.roadmap_redundancy)
         nodes = plan.relays
-        # a chain the previous plan had for the same target keeps the UAVs still alive on it, whatever
-        # else changed (a second chain added by a join, another target's chain re-planned): only a lost
-        # UAV's candidate is free. The slots of the other chains (extended for a moving target, or new)
-        # go by assignment to every UAV not kept, so a chain grown by one relay shifts its UAVs one slot
-        # each rather than one UAV flying its whole length
+        # a primary chain the previous plan had for the same target keeps the UAVs still alive on it,
+        # whatever else changed (a second chain added by a join, another target re-planned): only a
+        # lost UAV's candidate is free. The other slots go by assignment to every UAV not kept, the
+        # primary chains' weighted PRIMARY_WEIGHT times the second chains': a lost relay is replaced
+        # by the nearest UAV, a second chain's if that is nearer than a spare (the spare then takes its
+        # place), and a chain grown by one relay shifts its UAVs one slot each rather than one UAV
+        # flying its whole length
         old = previous.plan.chains if previous is not None else ()
+        primary = {c for cs in plan.chains if cs for c in cs[0]}
+        there = self._at_slot(previous, pos)
         same = list(dict.fromkeys(
             c
             for l, cs in enumerate(plan.chains)
-            for ch in cs
+            for ch in cs[:1]
             if l < len(old) and ch in old[l]
             for c in ch
-            if c in prev_owner
+            if c in prev_owner and prev_owner[c] in there
         ))  # fmt: skip
         owner = {c: prev_owner[c] for c in same}
         free = [u for u in ids if u not in owner.values()]
@@ -209,22 +219,77 @@ class RoadmapMode(ChainMode):
         if todo:
             speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in free}
             octagon = self.scn.mpc.speed_polygon == "octagon"
-            got = assign(free, pos, speeds, core.points[todo], octagon)
+            w = [PRIMARY_WEIGHT if c in primary else 1.0 for c in todo]
+            got = assign(free, pos, speeds, core.points[todo], octagon, w)
             owner.update(zip(todo, got, strict=True))
+        # a second chain the previous plan had, with the same UAVs on it, holds its slots too
+        same += [
+            c
+            for l, cs in enumerate(plan.chains)
+            for ch in cs[1:]
+            if l < len(old) and ch in old[l] and all(prev_owner.get(v) == owner[v] for v in ch)
+            for c in ch
+        ]
         where = self.slot_points(plan, nodes, same, previous, now, ahead)
         slots = {owner[c]: _slot(where[c]) for c in nodes}
         spares = [u for u in ids if u not in slots]
-        unplanned = any(not cs for cs in plan.chains)
-        if spares and nodes and unplanned and self.scn.reconfiguration.roadmap_spare_slots:
-            # standing by, a spare would fly towards a target the plan leaves unserved: it waits near
-            # the relays in use instead (ground_station.roadmap_spares)
-            at = spare_points(core.points, np.asarray(nodes, dtype=np.int64), len(spares), core.sep_m)
+        if spares and nodes and self.scn.reconfiguration.roadmap_spare_slots:
+            at = self.spare_waits(plan, nodes, len(spares), now, ahead)
             speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in spares}
             octagon = self.scn.mpc.speed_polygon == "octagon"
             got = assign(spares, pos, speeds, core.points[at], octagon) if len(at) else ()
             slots.update({u: _slot(core.points[c]) for c, u in zip(at, got, strict=True)})
         chains_uav = tuple(tuple(tuple(owner[v] for v in c) for c in cs) for cs in plan.chains)
         return RoadmapFleet(plan, chains_uav, owner, slots)
+
+    def _at_slot(self, previous: RoadmapFleet | None, pos: dict[int, np.ndarray]) -> set[int]:
+        """The UAVs within ``slot_hold_m`` (the lattice step by default) of their previous slot: in place.
+
+        Only these are kept on an unchanged chain; one still flying to its slot is assigned anew.
+        """
+        if previous is None:
+            return set()
+        hold = self.scn.slot_hold_m()
+        return {
+            u
+            for u, s in previous.slots.items()
+            if u in pos and float(np.linalg.norm(pos[u] - np.asarray(s, dtype=np.float64))) <= hold
+        }
+
+    def spare_waits(
+        self, plan: RoadmapPlan, nodes: list[int], n: int, now: list[np.ndarray], ahead: list[np.ndarray]
+    ) -> np.ndarray:
+        """Candidates where up to n spares wait (``ground_station.roadmap_spares``), most useful first.
+
+        First an extension point per moving target whose chain's end will not reach it two
+        look-aheads on; then, if the plan leaves a target unserved (standing by, a spare would fly
+        towards it), points near the planned relays' medoid. Other spares get no slot: they stand by.
+        """
+        core = self.core
+        assert core is not None
+        adj = core.graph.adj
+        waits: list[int] = []
+        for l, cs in enumerate(plan.chains):
+            if len(waits) >= n or not cs or np.allclose(now[l], ahead[l], atol=1.0):
+                continue
+            far_idx, far_margin = self.target_hops(l, 2.0 * ahead[l] - now[l])
+            end = cs[0][-1]
+            if end in set(far_idx.tolist()):
+                continue  # the chain's end still reaches the target there
+            taken = core.points[np.asarray(nodes + waits, dtype=np.int64)]
+            x = extension_point(
+                core.points, neighbours(adj.indptr, adj.indices, np.array([end])), far_idx, far_margin,
+                taken, core.sep_m,
+            )  # fmt: skip
+            if x is not None:
+                waits.append(x)
+        if len(waits) < n and any(not cs for cs in plan.chains):
+            more = spare_points(
+                core.points, np.asarray(nodes, dtype=np.int64), n - len(waits), core.sep_m,
+                np.asarray(waits, dtype=np.int64),
+            )  # fmt: skip
+            waits += [int(c) for c in more]
+        return np.asarray(waits, dtype=np.int64)
 
     def slot_points(
         self,

@@ -7,8 +7,14 @@ dropped when the fleet is short) is the hop from the base to that target: kilome
 relay it could replace. So when the plan leaves a target unserved, the ground station gives each
 spare a lattice candidate near the medoid of the planned relays (the one with the least summed
 distance to the others): the flight to a lost relay is then about half the relays' spread at most.
-While every target is planned, spares stand by in the weakest chain as before. Pure: points in,
-indices out.
+While every target is planned, spares stand by in the weakest chain as before.
+
+A moving target's chain grows when the target leaves its end relay's reach; the new relay then comes
+from wherever a spare is, and the chain's UAVs shift towards it. So first, for each moving target
+whose chain's end will not reach it two look-aheads on, a spare waits at an extension point: a
+candidate with a hop from the chain's end and a hop to the target there (``extension_point``). When
+the chain grows, the chain through that point has one new relay, and the spare is at it.
+Pure: points in, indices out.
 """
 
 from __future__ import annotations
@@ -29,12 +35,45 @@ def medoid(points: FloatArray) -> int:
     return int(np.argmin(d.sum(axis=1)))
 
 
-def spare_points(candidates: FloatArray, planned: IntArray, n: int, sep_m: float) -> IntArray:
+def _apart(taken: FloatArray, p: FloatArray, sep_m: float) -> bool:
+    """True if point p (3,) is at least sep_m from every taken point (k, 3; ENU m)."""
+    return taken.size == 0 or float(np.min(np.linalg.norm(taken - p, axis=1))) >= sep_m
+
+
+def extension_point(
+    candidates: FloatArray,
+    from_end: IntArray,
+    far_idx: IntArray,
+    far_margin_db: FloatArray,
+    taken: FloatArray,
+    sep_m: float,
+) -> int | None:
+    """Where a spare waits for a chain about to grow: the candidate index, or None if there is none.
+
+    from_end: candidates with a hop from the chain's end relay (the hop graph's neighbours);
+    far_idx, far_margin_db: the target's hop set where it will be (candidates, margins in dB); the
+    widest of the candidates in both that is at least `sep_m` from every taken point (k, 3; ENU m).
+    """
+    pts = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
+    ok = np.isin(far_idx, from_end)
+    idx, margin = np.asarray(far_idx)[ok], np.asarray(far_margin_db)[ok]
+    tk = np.asarray(taken, dtype=np.float64).reshape(-1, 3)
+    for j in np.argsort(-margin, kind="stable"):
+        if _apart(tk, pts[idx[j]], sep_m):
+            return int(idx[j])
+    return None
+
+
+def spare_points(
+    candidates: FloatArray, planned: IntArray, n: int, sep_m: float, also: IntArray | None = None
+) -> IntArray:
     """`n` candidate indices for spares: the nearest to the planned relays' medoid that keep `sep_m`.
 
     candidates: the lattice (N, 3; ENU m); planned: indices of the candidates the plan's chains use
-    (at least one). Each chosen point is at least `sep_m` from every planned point and every other
-    chosen one (two UAVs never share a point); fewer than `n` come back when the lattice runs out.
+    (at least one); also: other candidates taken (spares placed already), kept apart from but not
+    in the medoid. Each chosen point is at least `sep_m` from every planned point, every point of
+    `also` and every other chosen one (two UAVs never share a point); fewer than `n` come back when
+    the lattice runs out.
     """
     pts = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
     used = np.asarray(planned, dtype=np.int64)
@@ -42,12 +81,13 @@ def spare_points(candidates: FloatArray, planned: IntArray, n: int, sep_m: float
         return np.zeros(0, dtype=np.int64)
     centre = pts[used[medoid(pts[used])]]
     order = np.argsort(np.linalg.norm(pts - centre, axis=1), kind="stable")
-    taken = [pts[i] for i in used]
+    more = np.zeros(0, dtype=np.int64) if also is None else np.asarray(also, dtype=np.int64)
+    taken = [pts[i] for i in np.concatenate([used, more])]
     out: list[int] = []
     for i in order:
         if len(out) == n:
             break
-        if np.min(np.linalg.norm(np.asarray(taken) - pts[i], axis=1)) >= sep_m:
+        if _apart(np.asarray(taken), pts[i], sep_m):
             out.append(int(i))
             taken.append(pts[i])
     return np.asarray(out, dtype=np.int64)

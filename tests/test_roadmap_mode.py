@@ -297,3 +297,35 @@ def test_a_second_chain_added_by_a_join_leaves_the_first_chain_s_uavs_in_place(
     assert (after.owner[0], after.owner[1]) == (ids[0], ids[1])
     assert {after.owner[2], after.owner[3]} == {ids[2], ids[3]}
     assert after.chains_uav[0][0] == (ids[0], ids[1])
+
+
+def test_a_lost_relay_is_replaced_from_a_nearer_second_chain_not_a_far_spare(
+    mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Squared flight time alone sends the spare 4 km to the gap (a 150 s outage); weighted, the second
+    chain's UAV 500 m away fills it and the spare flies to the second chain."""
+    scn, rm, _ = mode
+    assert rm.core is not None and len(scn.uavs) >= 4
+    # the primary chain on candidates 0, 1; its second chain on 2, 3, 500 m to the side
+    line = np.array([[0.0, 0.0, 800.0], [1000.0, 0.0, 800.0], [0.0, 500.0, 800.0], [1000.0, 500.0, 800.0]])
+    monkeypatch.setattr(rm.core, "points", line)
+    monkeypatch.setattr(rm, "hop_set", lambda l, now, ahead: TargetHopSet(np.zeros(0, np.int64), np.zeros(0)))
+    n_t = len(scn.targets)
+    plan = RoadmapPlan(
+        tuple((((0, 1), (2, 3)) if l == 0 else ()) for l in range(n_t)),
+        tuple(((1.0, 1.0) if l == 0 else ()) for l in range(n_t)),
+        (2,) * n_t,
+        tuple(range(n_t)),
+    )
+    a, d, c, e = (u.id for u in scn.uavs[:4])
+    lost = 1 + max(u.id for u in scn.uavs)
+    owner = {0: a, 1: lost, 2: c, 3: d}
+    slots = {u: tuple(line[k]) for k, u in owner.items()}
+    chains_uav = tuple((((a, lost), (c, d)) if l == 0 else ()) for l in range(n_t))
+    before = RoadmapFleet(plan, chains_uav, owner, slots)  # type: ignore[arg-type]
+    pos = {a: line[0], c: line[2], d: line[3], e: np.array([1000.0, -4000.0, 800.0])}
+    monkeypatch.setattr(rm.core, "plan", lambda *args, **kw: plan)
+    tg = [np.zeros(3)] * n_t
+    after = rm.plan_for([a, c, d, e], pos, tg, tg, before)
+    assert (after.owner[0], after.owner[1]) == (a, d)  # the primary: its UAV kept, the gap from 500 m
+    assert (after.owner[2], after.owner[3]) == (c, e)  # the spare takes the second chain's place

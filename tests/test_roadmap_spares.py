@@ -6,7 +6,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ground_station.roadmap_spares import medoid, spare_points
+from ground_station.roadmap_spares import extension_point, medoid, spare_points
 
 
 def test_the_medoid_of_a_line_is_its_middle_point() -> None:
@@ -39,3 +39,14 @@ def test_spares_keep_the_separation_from_relays_and_each_other(seed: int, k: int
     for i in range(k, len(chosen)):
         others = np.delete(chosen, i, axis=0)
         assert np.min(np.linalg.norm(others - chosen[i], axis=1)) >= sep
+
+
+def test_a_spare_waits_where_the_chain_s_end_and_the_target_s_next_position_both_reach() -> None:
+    pts = np.array([[0.0, 0, 0], [1000.0, 0, 0], [2000.0, 0, 0], [2000.0, 100.0, 0], [5000.0, 0, 0]])
+    from_end = np.array([2, 3, 4], dtype=np.int64)  # hops from the chain's end (candidate 1)
+    far_idx = np.array([0, 2, 3], dtype=np.int64)  # hops to the target where it will be
+    far_margin = np.array([9.0, 1.0, 4.0])
+    taken = pts[[0, 1]]
+    assert extension_point(pts, from_end, far_idx, far_margin, taken, 150.0) == 3  # the widest of 2, 3
+    assert extension_point(pts, from_end, far_idx, far_margin, np.vstack([taken, pts[3]]), 150.0) is None
+    assert extension_point(pts, np.array([4], dtype=np.int64), far_idx, far_margin, taken, 150.0) is None
