@@ -13,9 +13,8 @@ before break, slots on the bus, resuming after a restart); the plan comes from
   ``HOLD_ABOVE_M`` above terrain + clearance and under the ceiling, and no link: it holds position.
 - **Targets**: a moving target's hop set holds both where it is now (extrapolated from its reports)
   and where it will be ``lookahead_s`` on; only its column of losses is recomputed.
-- **Slots → UAVs**: a primary chain the previous plan had for the same target keeps its live UAVs
-  on their candidates (so does a repaired one, and a target's chain when a join adds it a second);
-  the other slots go to the UAVs not kept by a linear assignment on squared flight time at the speed
+- **Slots → UAVs**: the UAVs of a target whose chains are unchanged keep their candidates; the
+  other slots go to the UAVs not kept by a linear assignment on squared flight time at the speed
   limits (3)–(4), a primary chain's slot weighted ``PRIMARY_WEIGHT`` times a second chain's (a UAV
   already at a slot costs nothing there, so it keeps it unless a shift is faster).
 - **Spares**: UAVs with no relay slot wait where they shorten a chain's growth or a repair
@@ -195,24 +194,21 @@ class RoadmapMode(ChainMode):
             prev_plan = previous.plan
         plan = core.plan(hops, len(ids), prev_plan, redundancy=self.scn.reconfiguration.roadmap_redundancy)
         nodes = plan.relays
-        # a primary chain the previous plan had for the same target keeps the UAVs still alive on it,
-        # whatever else changed (a second chain added by a join, another target re-planned): only a
-        # lost UAV's candidate is free. The other slots go by assignment to every UAV not kept, the
-        # primary chains' weighted PRIMARY_WEIGHT times the second chains': a lost relay is replaced
-        # by the nearest UAV, a second chain's if that is nearer than a spare (the spare then takes its
-        # place), and a chain grown by one relay shifts its UAVs one slot each rather than one UAV
-        # flying its whole length
+        # a target whose chains are unchanged (and all held) keeps its UAVs. The other slots go by
+        # assignment to every UAV not kept, the primary chains' weighted PRIMARY_WEIGHT times the
+        # second chains': a lost relay is replaced by the nearest UAV, a second chain's if that is
+        # nearer than a spare (the spare then takes its place), a primary chain's UAVs stay when a
+        # join adds a second chain, and a chain grown by one relay shifts its UAVs one slot each
+        # rather than one UAV flying its whole length
         old = previous.plan.chains if previous is not None else ()
         primary = {c for cs in plan.chains if cs for c in cs[0]}
-        there = self._at_slot(previous, pos)
-        same = list(dict.fromkeys(
+        same = [
             c
             for l, cs in enumerate(plan.chains)
-            for ch in cs[:1]
-            if l < len(old) and ch in old[l]
+            if l < len(old) and cs == old[l] and all(v in prev_owner for ch in cs for v in ch)
+            for ch in cs
             for c in ch
-            if c in prev_owner and prev_owner[c] in there
-        ))  # fmt: skip
+        ]
         owner = {c: prev_owner[c] for c in same}
         free = [u for u in ids if u not in owner.values()]
         todo = [c for c in nodes if c not in owner]
@@ -241,20 +237,6 @@ class RoadmapMode(ChainMode):
             slots.update({u: _slot(core.points[c]) for c, u in zip(at, got, strict=True)})
         chains_uav = tuple(tuple(tuple(owner[v] for v in c) for c in cs) for cs in plan.chains)
         return RoadmapFleet(plan, chains_uav, owner, slots)
-
-    def _at_slot(self, previous: RoadmapFleet | None, pos: dict[int, np.ndarray]) -> set[int]:
-        """The UAVs within ``slot_hold_m`` (the lattice step by default) of their previous slot: in place.
-
-        Only these are kept on an unchanged chain; one still flying to its slot is assigned anew.
-        """
-        if previous is None:
-            return set()
-        hold = self.scn.slot_hold_m()
-        return {
-            u
-            for u, s in previous.slots.items()
-            if u in pos and float(np.linalg.norm(pos[u] - np.asarray(s, dtype=np.float64))) <= hold
-        }
 
     def spare_waits(
         self, plan: RoadmapPlan, nodes: list[int], n: int, now: list[np.ndarray], ahead: list[np.ndarray]

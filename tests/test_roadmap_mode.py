@@ -267,7 +267,8 @@ def test_refined_slots_hold_every_hop_and_lose_fewer_ticks_to_shadowing(
 def test_a_second_chain_added_by_a_join_leaves_the_first_chain_s_uavs_in_place(
     mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """Squared flight time would swap them (0 + 0 + 400² + 400² m² > 100² + 300² + 100² + 300²)."""
+    """Squared flight time alone would swap them (0 + 0 + 400² + 400² > 100² + 300² + 100² + 300², in
+    metres over the speed); with the primary chain's slots weighted 10 times, they stay."""
     scn, rm, _ = mode
     assert rm.core is not None and len(scn.uavs) >= 4
     # candidates a, b (the chain in service) and c, d (the second chain a join makes room for)
@@ -329,30 +330,3 @@ def test_a_lost_relay_is_replaced_from_a_nearer_second_chain_not_a_far_spare(
     after = rm.plan_for([a, c, d, e], pos, tg, tg, before)
     assert (after.owner[0], after.owner[1]) == (a, d)  # the primary: its UAV kept, the gap from 500 m
     assert (after.owner[2], after.owner[3]) == (c, e)  # the spare takes the second chain's place
-
-
-def test_a_uav_still_on_its_way_to_an_unchanged_chain_is_assigned_anew(
-    mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    """Kept on its chain only in place: 2 km out, it gives way to a UAV already at the slot."""
-    scn, rm, _ = mode
-    assert rm.core is not None and len(scn.uavs) >= 2
-    line = np.array([[0.0, 0.0, 800.0], [3000.0, 0.0, 800.0]])
-    monkeypatch.setattr(rm.core, "points", line)
-    monkeypatch.setattr(rm, "hop_set", lambda l, now, ahead: TargetHopSet(np.zeros(0, np.int64), np.zeros(0)))
-    n_t = len(scn.targets)
-    plan = RoadmapPlan(
-        tuple((((0,),) if l == 0 else ()) for l in range(n_t)),
-        tuple(((1.0,) if l == 0 else ()) for l in range(n_t)),
-        (1,) * n_t,
-        tuple(range(n_t)),
-    )
-    far, near = (u.id for u in scn.uavs[:2])
-    chains_uav = tuple((((far,),) if l == 0 else ()) for l in range(n_t))
-    before = RoadmapFleet(plan, chains_uav, {0: far}, {far: tuple(line[0])})  # type: ignore[arg-type]
-    monkeypatch.setattr(rm.core, "plan", lambda *args, **kw: plan)
-    tg = [np.zeros(3)] * n_t
-    on_way = {far: np.array([-2000.0, 0.0, 800.0]), near: line[0] + np.array([20.0, 0.0, 0.0])}
-    assert rm.plan_for([far, near], on_way, tg, tg, before).owner[0] == near
-    in_place = {far: line[0] + np.array([20.0, 0.0, 0.0]), near: line[0] + np.array([0.0, 30.0, 0.0])}
-    assert rm.plan_for([far, near], in_place, tg, tg, before).owner[0] == far
