@@ -264,6 +264,23 @@ def test_refined_slots_hold_every_hop_and_lose_fewer_ticks_to_shadowing(
     assert sum(faded) < sum(before)
 
 
+def _first_target_plan(n_t: int, *chains: tuple[int, ...]) -> RoadmapPlan:
+    """A plan with these chains (candidate indices) for the first of n_t targets and none for the rest."""
+    return RoadmapPlan(
+        tuple((chains if l == 0 else ()) for l in range(n_t)),
+        tuple(((1.0,) * len(chains) if l == 0 else ()) for l in range(n_t)),
+        (2,) * n_t,
+        tuple(range(n_t)),
+    )
+
+
+def _on_points(rm: RoadmapMode, monkeypatch: pytest.MonkeyPatch, points: np.ndarray) -> None:
+    """The mode's candidates replaced by `points` (ENU m), no target hop sets."""
+    assert rm.core is not None
+    monkeypatch.setattr(rm.core, "points", points)
+    monkeypatch.setattr(rm, "hop_set", lambda l, now, ahead: TargetHopSet(np.zeros(0, np.int64), np.zeros(0)))
+
+
 def test_a_second_chain_added_by_a_join_leaves_the_first_chain_s_uavs_in_place(
     mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
 ) -> None:
@@ -273,26 +290,17 @@ def test_a_second_chain_added_by_a_join_leaves_the_first_chain_s_uavs_in_place(
     assert rm.core is not None and len(scn.uavs) >= 4
     # candidates a, b (the chain in service) and c, d (the second chain a join makes room for)
     line = np.array([[0.0, 0.0, 800.0], [1000.0, 0.0, 800.0], [300.0, 0.0, 800.0], [1300.0, 0.0, 800.0]])
-    monkeypatch.setattr(rm.core, "points", line)
-    monkeypatch.setattr(rm, "hop_set", lambda l, now, ahead: TargetHopSet(np.zeros(0, np.int64), np.zeros(0)))
+    _on_points(rm, monkeypatch, line)
     n_t = len(scn.targets)
-
-    def plan_of(*chains: tuple[int, ...]) -> RoadmapPlan:
-        return RoadmapPlan(
-            tuple((chains if l == 0 else ()) for l in range(n_t)),
-            tuple(((1.0,) * len(chains) if l == 0 else ()) for l in range(n_t)),
-            (2,) * n_t,
-            tuple(range(n_t)),
-        )
 
     ids = [u.id for u in scn.uavs][:4]
     owner = {0: ids[0], 1: ids[1]}
     slots = {u: tuple(line[c]) for c, u in owner.items()}
     chains_uav = tuple((((ids[0], ids[1]),) if l == 0 else ()) for l in range(n_t))
-    before = RoadmapFleet(plan_of((0, 1)), chains_uav, owner, slots)  # type: ignore[arg-type]
+    before = RoadmapFleet(_first_target_plan(n_t, (0, 1)), chains_uav, owner, slots)  # type: ignore[arg-type]
     pos = {ids[0]: line[0], ids[1]: line[1], ids[2]: np.array([-100.0, 0.0, 800.0])}
     pos[ids[3]] = np.array([900.0, 0.0, 800.0])
-    monkeypatch.setattr(rm.core, "plan", lambda *a, **k: plan_of((0, 1), (2, 3)))
+    monkeypatch.setattr(rm.core, "plan", lambda *a, **k: _first_target_plan(n_t, (0, 1), (2, 3)))
     tg = [np.zeros(3)] * n_t
     after = rm.plan_for(ids, pos, tg, tg, before)
     assert (after.owner[0], after.owner[1]) == (ids[0], ids[1])
@@ -309,15 +317,9 @@ def test_a_lost_relay_is_replaced_from_a_nearer_second_chain_not_a_far_spare(
     assert rm.core is not None and len(scn.uavs) >= 4
     # the primary chain on candidates 0, 1; its second chain on 2, 3, 500 m to the side
     line = np.array([[0.0, 0.0, 800.0], [1000.0, 0.0, 800.0], [0.0, 500.0, 800.0], [1000.0, 500.0, 800.0]])
-    monkeypatch.setattr(rm.core, "points", line)
-    monkeypatch.setattr(rm, "hop_set", lambda l, now, ahead: TargetHopSet(np.zeros(0, np.int64), np.zeros(0)))
+    _on_points(rm, monkeypatch, line)
     n_t = len(scn.targets)
-    plan = RoadmapPlan(
-        tuple((((0, 1), (2, 3)) if l == 0 else ()) for l in range(n_t)),
-        tuple(((1.0, 1.0) if l == 0 else ()) for l in range(n_t)),
-        (2,) * n_t,
-        tuple(range(n_t)),
-    )
+    plan = _first_target_plan(n_t, (0, 1), (2, 3))
     a, d, c, e = (u.id for u in scn.uavs[:4])
     lost = 1 + max(u.id for u in scn.uavs)
     owner = {0: a, 1: lost, 2: c, 3: d}
