@@ -212,9 +212,9 @@ class RoadmapMode(ChainMode):
         owner = {c: prev_owner[c] for c in same}
         free = [u for u in ids if u not in owner.values()]
         todo = [c for c in nodes if c not in owner]
+        speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in ids}
+        octagon = self.scn.mpc.speed_polygon == "octagon"
         if todo:
-            speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in free}
-            octagon = self.scn.mpc.speed_polygon == "octagon"
             w = [PRIMARY_WEIGHT if c in primary else 1.0 for c in todo]
             got = assign(free, pos, speeds, core.points[todo], octagon, w)
             owner.update(zip(todo, got, strict=True))
@@ -231,8 +231,6 @@ class RoadmapMode(ChainMode):
         spares = [u for u in ids if u not in slots]
         if spares and nodes and self.scn.reconfiguration.roadmap_spare_slots:
             at = self.spare_waits(plan, nodes, len(spares), now, ahead)
-            speeds = {u: (self.scn.uav(u).s_bar_mps, self.scn.uav(u).vz_bar_mps) for u in spares}
-            octagon = self.scn.mpc.speed_polygon == "octagon"
             got = assign(spares, pos, speeds, core.points[at], octagon) if len(at) else ()
             slots.update({u: _slot(core.points[c]) for c, u in zip(at, got, strict=True)})
         chains_uav = tuple(tuple(tuple(owner[v] for v in c) for c in cs) for cs in plan.chains)
@@ -256,7 +254,7 @@ class RoadmapMode(ChainMode):
                 continue
             far_idx, far_margin = self.target_hops(l, 2.0 * ahead[l] - now[l])
             end = cs[0][-1]
-            if end in set(far_idx.tolist()):
+            if np.any(far_idx == end):
                 continue  # the chain's end still reaches the target there
             taken = core.points[np.asarray(nodes + waits, dtype=np.int64)]
             x = extension_point(

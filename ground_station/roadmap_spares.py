@@ -1,4 +1,4 @@
-"""Where the roadmap planner's spare UAVs wait (docs/planner.md): near the middle of the relays in use.
+"""Where the roadmap planner's spare UAVs wait (docs/planner.md): ahead of a growing chain, or mid-relays.
 
 A UAV that the plan gives no relay slot (no chain and no second chain needs it) is a spare: it
 replaces a lost relay or joins a chain that grows. Without a slot it would stand by in the weakest
@@ -80,14 +80,16 @@ def spare_points(
     if n <= 0 or used.size == 0:
         return np.zeros(0, dtype=np.int64)
     centre = pts[used[medoid(pts[used])]]
-    order = np.argsort(np.linalg.norm(pts - centre, axis=1), kind="stable")
     more = np.zeros(0, dtype=np.int64) if also is None else np.asarray(also, dtype=np.int64)
-    taken = [pts[i] for i in np.concatenate([used, more])]
+    fixed = pts[np.concatenate([used, more])]
+    # the candidates apart from every planned and placed point, nearest the medoid first
+    d_fixed = np.linalg.norm(pts[:, None, :] - fixed[None, :, :], axis=2).min(axis=1)
+    free = np.flatnonzero(d_fixed >= sep_m)
+    free = free[np.argsort(np.linalg.norm(pts[free] - centre, axis=1), kind="stable")]
     out: list[int] = []
-    for i in order:
+    for i in free:
         if len(out) == n:
             break
-        if _apart(np.asarray(taken), pts[i], sep_m):
+        if _apart(pts[np.asarray(out, dtype=np.int64)], pts[i], sep_m):
             out.append(int(i))
-            taken.append(pts[i])
     return np.asarray(out, dtype=np.int64)
