@@ -13,10 +13,11 @@ before break, slots on the bus, resuming after a restart); the plan comes from
   ``HOLD_ABOVE_M`` above terrain + clearance and under the ceiling, and no link: it holds position.
 - **Targets**: a moving target's hop set holds both where it is now (extrapolated from its reports)
   and where it will be ``lookahead_s`` on; only its column of losses is recomputed.
-- **Slots → UAVs**: the UAVs of a target whose chains are unchanged keep their candidates; the
-  other slots go to the UAVs not kept by a linear assignment on squared flight time at the speed
-  limits (3)–(4), a primary chain's slot weighted ``PRIMARY_WEIGHT`` times a second chain's (a UAV
-  already at a slot costs nothing there, so it keeps it unless a shift is faster).
+- **Slots → UAVs**: the UAVs of a target's primary chain keep their candidates while its chains
+  are unchanged; the other slots, second chains' included, go to the UAVs not kept by a linear
+  assignment on squared flight time at the speed limits (3)–(4), a primary chain's slot weighted
+  ``PRIMARY_WEIGHT`` times a second chain's (a UAV already at a slot costs nothing there, so it
+  keeps it unless a shift is faster).
 - **Spares**: UAVs with no relay slot wait where they shorten a chain's growth or a repair
   (``spare_waits``, ``ground_station.roadmap_spares``), or stand by.
 - **Repair**: a chain that lost a UAV stays the previous plan's chain (candidates, not UAVs), so the
@@ -37,7 +38,7 @@ from ground_station.chain_mode import ChainMode
 from ground_station.chains import Box
 from ground_station.planner import Slot, assign
 from ground_station.roadmap import LIFT_M, BatchMap, free_space_range_m, neighbours
-from ground_station.roadmap_plan import RoadmapCore, RoadmapPlan, TargetHopSet
+from ground_station.roadmap_plan import RoadmapCore
 from ground_station.roadmap_refine import Hop, refine
 from ground_station.roadmap_setup import (
     default_cache_dir,
@@ -48,6 +49,7 @@ from ground_station.roadmap_setup import (
 )
 from ground_station.roadmap_spares import extension_point, spare_points
 from ground_station.roadmap_tiers import TieredCore
+from ground_station.roadmap_types import RoadmapPlan, TargetHopSet
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
 from uavrelay.messages import Tick
@@ -111,14 +113,15 @@ class RoadmapMode(ChainMode):
             if stop():
                 return False
             raise
+        rc = self.scn.reconfiguration
         graph = scenario_graph(self.scn, losses, self.spec.margin_db)
         sep = max(MIN_SEP_M, free_space_range_m(self.scn.links.uav_min_loss_db, self.scn.propagation.f_mhz))
         wide_db = self.scn.reconfiguration.roadmap_wide_sigma * max(self.scn.fading.shadowing_sigma_db, 0.0)
         if wide_db > self.spec.margin_db:  # wide chains first (ground_station.roadmap_tiers)
             wide = scenario_graph(self.scn, losses, wide_db)
-            self.core = TieredCore(graph, losses.points, sep, wide)
+            self.core = TieredCore(graph, losses.points, sep, wide, rc.roadmap_near_chains)
         else:
-            self.core = RoadmapCore(graph, losses.points, sep)
+            self.core = RoadmapCore(graph, losses.points, sep, rc.roadmap_near_chains)
         self.ready = True
         return True
 
@@ -194,8 +197,9 @@ class RoadmapMode(ChainMode):
             prev_plan = previous.plan
         plan = core.plan(hops, len(ids), prev_plan, redundancy=self.scn.reconfiguration.roadmap_redundancy)
         nodes = plan.relays
-        # a target whose chains are unchanged (and all held) keeps its UAVs. The other slots go by
-        # assignment to every UAV not kept, the primary chains' weighted PRIMARY_WEIGHT times the
+        # a target whose chains are unchanged (and all held) keeps its primary chain's UAVs (a second
+        # chain's UAV may fill another target's gap). The other slots go by assignment to every UAV
+        # not kept, the primary chains' weighted PRIMARY_WEIGHT times the
         # second chains': a lost relay is replaced by the nearest UAV, a second chain's if that is
         # nearer than a spare (the spare then takes its place), a primary chain's UAVs stay when a
         # join adds a second chain, and a chain grown by one relay shifts its UAVs one slot each
@@ -206,7 +210,7 @@ class RoadmapMode(ChainMode):
             c
             for l, cs in enumerate(plan.chains)
             if l < len(old) and cs == old[l] and all(v in prev_owner for ch in cs for v in ch)
-            for ch in cs
+            for ch in cs[:1]
             for c in ch
         ]
         owner = {c: prev_owner[c] for c in same}

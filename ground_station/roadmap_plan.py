@@ -13,8 +13,10 @@ The rule (``RoadmapCore.plan``):
 2. **Chain of a target**: from the base, or from a relay already placed (a shared tree: the new chain
    runs through that relay's chain), or from a prefix of the target's previous chain; the option
    with the fewest new relays whose chain has at most k_l + 1 relays, ties to the one that keeps most
-   of the previous chain, then the widest (largest weakest-hop margin). New relays keep ``sep_m``
-   from every placed one (two UAVs never share a point).
+   of the previous chain, then the widest (largest weakest-hop margin). For a target that had a
+   chain, the relays after a start are the chain nearest its previous relays among those whose hops
+   keep min(widest, NEAR_FLOOR_DB) (``near``: when a moving target's chain is re-routed, the UAVs in
+   place fly least). New relays keep ``sep_m`` from every placed one (two UAVs never share a point).
 3. **Redundancy**: UAVs left over give targets a second chain disjoint from every other relay (of at
    most k_l + 1 relays): first the targets that had one, then the weakest (smallest margin) first.
 """
@@ -22,82 +24,35 @@ The rule (``RoadmapCore.plan``):
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.spatial import cKDTree
 
 from ground_station.roadmap import UNREACHED, HopGraph, neighbours
-from ground_station.roadmap_layers import layered, towards
+from ground_station.roadmap_layers import layered, layered_near, near_cost, near_others, towards
+from ground_station.roadmap_types import (
+    BoolArray,
+    Counts,
+    FloatArray,
+    IntArray,
+    Nodes,
+    RoadmapPlan,
+    TargetHopSet,
+    _Option,
+    _State,
+)
 
-FloatArray = NDArray[np.float64]
-IntArray = NDArray[np.int64]
-BoolArray = NDArray[np.bool_]
-Nodes = tuple[int, ...]
 TOP_OPTIONS = 3  # chain options searched in full per target (the best by new relays, reuse, prefix margin)
-
-
-@dataclass(frozen=True)
-class TargetHopSet:
-    """Candidates (indices) whose hop to a target holds at the margin, and those hops' margins (dB)."""
-
-    idx: IntArray
-    margin_db: FloatArray
-
-
-@dataclass
-class Counts:
-    """Calls made by the planner (its cost, counted rather than timed)."""
-
-    bfs: int = 0
-    bottleneck: int = 0
-
-
-@dataclass(frozen=True)
-class RoadmapPlan:
-    """Per target its chains (candidate indices base → target, primary first) and their margins (dB)."""
-
-    chains: tuple[tuple[Nodes, ...], ...]
-    margins_db: tuple[tuple[float, ...], ...]
-    fewest: tuple[int | None, ...]  # k_l on the whole hop graph (None: no chain reaches the target)
-    order: tuple[int, ...]  # the priority order the targets were planned in
-
-    @property
-    def relays(self) -> list[int]:
-        """The distinct candidates used, in the order of first use."""
-        out: dict[int, None] = {}
-        for cs in self.chains:
-            for c in cs:
-                out.update(dict.fromkeys(c))
-        return list(out)
-
-
-@dataclass
-class _State:
-    """A plan under construction."""
-
-    blocked: BoolArray
-    left: int
-    used: dict[int, Nodes] = field(default_factory=dict)  # candidate → its chain prefix (base → it)
-    ends: set[int] = field(default_factory=set)  # candidates that talk to a target
-
-
-@dataclass(frozen=True)
-class _Option:
-    """A start for a chain: a prefix (base → u; () = from the base), its new relays, reuse, margin."""
-
-    prefix: Nodes
-    new: int
-    reuse: int
-    margin_db: float
+NEAR_FLOOR_DB = 0.5  # a re-planned chain near its old one keeps at least this margin (or the widest's)
 
 
 class RoadmapCore:
     """The hop graph with what every plan reuses: its pattern, edge list and the base's hop distances."""
 
-    def __init__(self, graph: HopGraph, points: FloatArray, sep_m: float) -> None:
+    def __init__(self, graph: HopGraph, points: FloatArray, sep_m: float, near: bool = True) -> None:
+        """`near`: a target's re-planned chain runs near its previous one (``layered_near``)."""
+        self.near = near
         self.graph = graph
         self.points = np.asarray(points, dtype=np.float64)
         self.sep_m = sep_m
@@ -225,6 +180,7 @@ class RoadmapCore:
         tgt_margin[tgt.idx] = tgt.margin_db
         found: list[tuple[tuple[int, int, float], Nodes, float, int]] = []
         edges: tuple[IntArray, IntArray, FloatArray] | None = None
+        cost: FloatArray | None = None
         for opt, n in opts[:TOP_OPTIONS]:
             if n == 0:
                 nodes, margin = opt.prefix, min(opt.margin_db, float(tgt_margin[opt.prefix[-1]]))
@@ -243,6 +199,14 @@ class RoadmapCore:
                 got = layered(self.graph.n, first, val, d_t, n, tgt_margin, edges)
                 if got is None:
                     continue
+                if self.near and old:
+                    if cost is None:
+                        cost = near_cost(self.points, self.points[list(old)])
+                    floor = min(got[1], NEAR_FLOOR_DB)
+                    self.counts.bottleneck += 1
+                    got = (
+                        layered_near(self.graph.n, first, val, d_t, n, tgt_margin, edges, cost, floor) or got
+                    )
                 nodes, margin = opt.prefix + got[0], min(opt.margin_db, got[1])
             new = opt.new + n
             found.append(((new, -opt.reuse, -margin), nodes, margin, new))
@@ -319,7 +283,7 @@ class RoadmapCore:
             best = tried[min(range(len(tried)), key=key)]
         st, chains, margins, order = best
         if redundancy:
-            others = self._others(mine)
+            others = near_others(mine)
             # targets that had a second chain keep it first (stability), then the weakest first
             for l in sorted(
                 (l for l in order if chains[l]), key=lambda l: (not _old(previous, l, 1), margins[l][0], l)
@@ -354,7 +318,7 @@ class RoadmapCore:
         st = _State(np.zeros(self.graph.n, dtype=bool), budget)
         chains: list[list[Nodes]] = [[] for _ in hops]
         margins: list[list[float]] = [[] for _ in hops]
-        others = self._others(mine)
+        others = near_others(mine)
         for l in order:
             k = fewest[l]
             if k is None:
@@ -365,20 +329,6 @@ class RoadmapCore:
                 chains[l].append(got[0])
                 margins[l].append(got[1])
         return st, chains, margins, order
-
-    @staticmethod
-    def _others(mine: list[BoolArray | None]) -> Callable[[int], BoolArray | None]:
-        """Per target, the candidates near other targets' previous chains (and not near its own)."""
-
-        def others(l: int) -> BoolArray | None:
-            near = [m for j, m in enumerate(mine) if j != l and m is not None]
-            if not near:
-                return None
-            out: BoolArray = np.logical_or.reduce(near)
-            own = mine[l]
-            return out & ~own if own is not None else out
-
-        return others
 
     def _fewest(self, tgt: TargetHopSet) -> int | None:
         """k_l: the fewest relays of a chain to the target on the whole graph (None: none)."""

@@ -21,7 +21,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from ground_station.roadmap import HopGraph
-from ground_station.roadmap_plan import FloatArray, Nodes, RoadmapCore, RoadmapPlan, TargetHopSet, _State
+from ground_station.roadmap_plan import RoadmapCore
+from ground_station.roadmap_types import FloatArray, Nodes, RoadmapPlan, TargetHopSet, _State
 
 
 def narrowed(tgt: TargetHopSet, extra_db: float) -> TargetHopSet:
@@ -42,12 +43,15 @@ class TieredCore(RoadmapCore):
     the wider margin). The plan has the same contract as ``RoadmapCore.plan``.
     """
 
-    def __init__(self, graph: HopGraph, points: FloatArray, sep_m: float, wide: HopGraph) -> None:
-        super().__init__(graph, points, sep_m)
+    def __init__(
+        self, graph: HopGraph, points: FloatArray, sep_m: float, wide: HopGraph, near: bool = True
+    ) -> None:
+        """`near`: as RoadmapCore's, for both graphs."""
+        super().__init__(graph, points, sep_m, near)
         self.extra_db = float(wide.margin_db - graph.margin_db)
         if self.extra_db <= 0.0:
             raise ValueError(f"the wide graph's margin {wide.margin_db} dB is not above {graph.margin_db} dB")
-        self.wide = RoadmapCore(wide, points, sep_m)
+        self.wide = RoadmapCore(wide, points, sep_m, near)
         self.wide.counts = self.counts  # one tally of the planner's calls
         self._tiers = True  # while planning: seek wide chains first
 

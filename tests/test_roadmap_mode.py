@@ -332,3 +332,27 @@ def test_a_lost_relay_is_replaced_from_a_nearer_second_chain_not_a_far_spare(
     after = rm.plan_for([a, c, d, e], pos, tg, tg, before)
     assert (after.owner[0], after.owner[1]) == (a, d)  # the primary: its UAV kept, the gap from 500 m
     assert (after.owner[2], after.owner[3]) == (c, e)  # the spare takes the second chain's place
+
+
+def test_a_lost_relay_is_replaced_from_another_target_s_second_chain_when_it_is_nearer(
+    mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Target 1's chains are unchanged, but only its primary chain's UAVs are kept: its second chain's
+    UAV 500 m from target 0's gap fills it, and the spare 4 km away flies to that second chain."""
+    scn, rm, _ = mode
+    assert rm.core is not None and len(scn.uavs) >= 4 and len(scn.targets) == 2
+    # target 0: candidates 0, 1 (the UAV at 1 is lost); target 1: candidate 3, its second chain at 2
+    pts = np.array([[0.0, 0.0, 800.0], [1000.0, 0.0, 800.0], [1000.0, 500.0, 800.0], [3000.0, 3000.0, 800.0]])
+    _on_points(rm, monkeypatch, pts)
+    plan = RoadmapPlan((((0, 1),), ((3,), (2,))), ((1.0,), (1.0, 1.0)), (2, 1), (1, 0))
+    a, b, c, d = (u.id for u in scn.uavs[:4])
+    lost = 1 + max(u.id for u in scn.uavs)
+    owner = {0: a, 1: lost, 3: b, 2: c}
+    slots = {u: tuple(pts[k]) for k, u in owner.items()}
+    before = RoadmapFleet(plan, (((a, lost),), ((b,), (c,))), owner, slots)  # type: ignore[arg-type]
+    pos = {a: pts[0], b: pts[3], c: pts[2], d: np.array([1000.0, -4000.0, 800.0])}
+    monkeypatch.setattr(rm.core, "plan", lambda *args, **kw: plan)
+    tg = [np.zeros(3)] * 2
+    after = rm.plan_for([a, b, c, d], pos, tg, tg, before)
+    assert (after.owner[0], after.owner[1], after.owner[3]) == (a, c, b)  # the gap from 500 m
+    assert after.owner[2] == d  # the spare takes the second chain's place

@@ -173,6 +173,7 @@ class ReconfigurationSpec:
     roadmap_redundancy: bool = True  # "roadmap": UAVs left over fly second, disjoint chains
     roadmap_refine: bool = True  # "roadmap": new slots moved off the lattice to widen their hops' margins
     roadmap_spare_slots: bool = True  # "roadmap": with a target unplanned, spares wait near the relays
+    roadmap_near_chains: bool = True  # "roadmap": a re-planned chain runs near its previous relays
 
 
 @dataclass(frozen=True)

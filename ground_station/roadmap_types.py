@@ -1,0 +1,71 @@
+"""The roadmap planner's data (design.md §11): target hop sets, plans, a plan under construction.
+
+Shared by ``ground_station.roadmap_plan`` (the core), ``roadmap_tiers`` and ``roadmap_mode``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
+Nodes = tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class TargetHopSet:
+    """Candidates (indices) whose hop to a target holds at the margin, and those hops' margins (dB)."""
+
+    idx: IntArray
+    margin_db: FloatArray
+
+
+@dataclass
+class Counts:
+    """Calls made by the planner (its cost, counted rather than timed)."""
+
+    bfs: int = 0
+    bottleneck: int = 0
+
+
+@dataclass(frozen=True)
+class RoadmapPlan:
+    """Per target its chains (candidate indices base → target, primary first) and their margins (dB)."""
+
+    chains: tuple[tuple[Nodes, ...], ...]
+    margins_db: tuple[tuple[float, ...], ...]
+    fewest: tuple[int | None, ...]  # k_l on the whole hop graph (None: no chain reaches the target)
+    order: tuple[int, ...]  # the priority order the targets were planned in
+
+    @property
+    def relays(self) -> list[int]:
+        """The distinct candidates used, in the order of first use."""
+        out: dict[int, None] = {}
+        for cs in self.chains:
+            for c in cs:
+                out.update(dict.fromkeys(c))
+        return list(out)
+
+
+@dataclass
+class _State:
+    """A plan under construction."""
+
+    blocked: BoolArray
+    left: int
+    used: dict[int, Nodes] = field(default_factory=dict)  # candidate → its chain prefix (base → it)
+    ends: set[int] = field(default_factory=set)  # candidates that talk to a target
+
+
+@dataclass(frozen=True)
+class _Option:
+    """A start for a chain: a prefix (base → u; () = from the base), its new relays, reuse, margin."""
+
+    prefix: Nodes
+    new: int
+    reuse: int
+    margin_db: float
