@@ -186,10 +186,11 @@ class RoadmapCore:
                 nodes, margin = opt.prefix, min(opt.margin_db, float(tgt_margin[opt.prefix[-1]]))
             else:
                 if opt.prefix:
-                    u = opt.prefix[-1]
-                    first = self.pattern.indices[self.pattern.indptr[u] : self.pattern.indptr[u + 1]]
-                    first = first[allowed[first]].astype(np.int64)
-                    val = np.array([min(opt.margin_db, self.hop_margin(u, int(w))) for w in first])
+                    adj, u = self.graph.adj, opt.prefix[-1]
+                    row = slice(adj.indptr[u], adj.indptr[u + 1])
+                    keep = allowed[adj.indices[row]]
+                    first = adj.indices[row][keep].astype(np.int64)
+                    val = np.minimum(opt.margin_db, adj.data[row][keep] - 1.0)  # the hops' margins
                 else:
                     first = self.graph.base_idx[allowed[self.graph.base_idx]]
                     val = self.base_margin[first]

@@ -169,13 +169,17 @@ def _feasible(
     """The trial points (t, 3) inside the box, within reach_m of home, on a line from home clear_m above
     terrain, and sep_m from every other slot."""
     x, y, z = trial[:, 0], trial[:, 1], trial[:, 2]
-    ground = np.asarray(height(x, y), dtype=np.float64)
+    frac = np.linspace(0.0, 1.0, LINE_SAMPLES)[1:-1]
+    line = home[None, None, :] + frac[None, :, None] * (trial - home)[:, None, :]  # (t, s, 3)
+    # one terrain read for the trial points and their lines (pointwise: the same heights)
+    h = np.asarray(
+        height(np.concatenate([x, line[..., 0].ravel()]), np.concatenate([y, line[..., 1].ravel()])),
+        dtype=np.float64,
+    )
+    ground, under = h[: len(x)], h[len(x) :]
     ok = (x >= box.x_min_m) & (x <= box.x_max_m) & (y >= box.y_min_m) & (y <= box.y_max_m)
     ok &= (np.abs(x - home[0]) <= reach_m) & (np.abs(y - home[1]) <= reach_m)
     ok &= (z >= ground + box.clearance_m) & (z <= box.z_max_m)
-    frac = np.linspace(0.0, 1.0, LINE_SAMPLES)[1:-1]
-    line = home[None, None, :] + frac[None, :, None] * (trial - home)[:, None, :]  # (t, s, 3)
-    under = np.asarray(height(line[..., 0].ravel(), line[..., 1].ravel()), dtype=np.float64)
     ok &= (line[..., 2] >= under.reshape(line.shape[:2]) + clear_m).all(axis=1)
     rest = np.concatenate([np.delete(pos, i, axis=0), others.reshape(-1, 3)], axis=0)
     if rest.shape[0]:
