@@ -9,8 +9,6 @@ margin, the one of least summed node cost (a re-planned chain near the relays in
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 from numpy.typing import NDArray
 
@@ -136,20 +134,3 @@ def near_cost(points: FloatArray, old: FloatArray) -> FloatArray:
     d2 = ((points[:, None, :] - old[None, :, :]) ** 2).sum(axis=2)
     out: FloatArray = d2.min(axis=1)
     return out
-
-
-def near_others(mine: list[NDArray[np.bool_] | None]) -> Callable[[int], NDArray[np.bool_] | None]:
-    """Per target l, the candidates near other targets' previous chains and not near its own.
-
-    `mine`: per target, a mask of the candidates near its previous chains (None: it had none).
-    """
-
-    def others(l: int) -> NDArray[np.bool_] | None:
-        near = [m for j, m in enumerate(mine) if j != l and m is not None]
-        if not near:
-            return None
-        out: NDArray[np.bool_] = np.logical_or.reduce(near)
-        own = mine[l]
-        return out & ~own if own is not None else out
-
-    return others

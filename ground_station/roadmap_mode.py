@@ -116,7 +116,7 @@ class RoadmapMode(ChainMode):
         rc = self.scn.reconfiguration
         graph = scenario_graph(self.scn, losses, self.spec.margin_db)
         sep = max(MIN_SEP_M, free_space_range_m(self.scn.links.uav_min_loss_db, self.scn.propagation.f_mhz))
-        wide_db = self.scn.reconfiguration.roadmap_wide_sigma * max(self.scn.fading.shadowing_sigma_db, 0.0)
+        wide_db = rc.roadmap_wide_sigma * max(self.scn.fading.shadowing_sigma_db, 0.0)
         if wide_db > self.spec.margin_db:  # wide chains first (ground_station.roadmap_tiers)
             wide = scenario_graph(self.scn, losses, wide_db)
             self.core = TieredCore(graph, losses.points, sep, wide, rc.roadmap_near_chains)
@@ -199,11 +199,10 @@ class RoadmapMode(ChainMode):
         nodes = plan.relays
         # a target whose chains are unchanged (and all held) keeps its primary chain's UAVs (a second
         # chain's UAV may fill another target's gap). The other slots go by assignment to every UAV
-        # not kept, the primary chains' weighted PRIMARY_WEIGHT times the
-        # second chains': a lost relay is replaced by the nearest UAV, a second chain's if that is
-        # nearer than a spare (the spare then takes its place), a primary chain's UAVs stay when a
-        # join adds a second chain, and a chain grown by one relay shifts its UAVs one slot each
-        # rather than one UAV flying its whole length
+        # not kept, the primary chains' weighted PRIMARY_WEIGHT times the second chains': a lost relay
+        # is replaced by the nearest UAV, a second chain's if that is nearer than a spare (the spare
+        # then takes its place), a primary chain's UAVs stay when a join adds a second chain, and a
+        # chain grown by one relay shifts its UAVs one slot each rather than one UAV flying its length
         old = previous.plan.chains if previous is not None else ()
         primary = {c for cs in plan.chains if cs for c in cs[0]}
         same = [

@@ -24,13 +24,13 @@ The rule (``RoadmapCore.plan``):
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from ground_station.roadmap import UNREACHED, HopGraph, neighbours
-from ground_station.roadmap_layers import layered, layered_near, near_cost, near_others, towards
+from ground_station.roadmap_layers import layered, layered_near, near_cost, towards
 from ground_station.roadmap_types import (
     BoolArray,
     Counts,
@@ -284,7 +284,7 @@ class RoadmapCore:
             best = tried[min(range(len(tried)), key=key)]
         st, chains, margins, order = best
         if redundancy:
-            others = near_others(mine)
+            others = self._others(mine)
             # targets that had a second chain keep it first (stability), then the weakest first
             for l in sorted(
                 (l for l in order if chains[l]), key=lambda l: (not _old(previous, l, 1), margins[l][0], l)
@@ -319,7 +319,7 @@ class RoadmapCore:
         st = _State(np.zeros(self.graph.n, dtype=bool), budget)
         chains: list[list[Nodes]] = [[] for _ in hops]
         margins: list[list[float]] = [[] for _ in hops]
-        others = near_others(mine)
+        others = self._others(mine)
         for l in order:
             k = fewest[l]
             if k is None:
@@ -330,6 +330,20 @@ class RoadmapCore:
                 chains[l].append(got[0])
                 margins[l].append(got[1])
         return st, chains, margins, order
+
+    @staticmethod
+    def _others(mine: list[BoolArray | None]) -> Callable[[int], BoolArray | None]:
+        """Per target, the candidates near other targets' previous chains (and not near its own)."""
+
+        def others(l: int) -> BoolArray | None:
+            near = [m for j, m in enumerate(mine) if j != l and m is not None]
+            if not near:
+                return None
+            out: BoolArray = np.logical_or.reduce(near)
+            own = mine[l]
+            return out & ~own if own is not None else out
+
+        return others
 
     def _fewest(self, tgt: TargetHopSet) -> int | None:
         """k_l: the fewest relays of a chain to the target on the whole graph (None: none)."""

@@ -84,8 +84,7 @@ def test_a_target_that_moved_gets_a_chain_near_its_previous_one(seed: int) -> No
     before = column_target(pts, 6, 0, 1, seed)
     after = column_target(pts, 6, 4, 5, seed)
     first = cores[1].plan([before], budget=20, redundancy=False)
-    if not first.chains[0]:
-        pytest.skip("the random graph leaves the target unreached")
+    assert first.chains[0], "the random graph leaves the target unreached"
     near, wide = (c.plan([after], budget=20, previous=first, redundancy=False) for c in cores)
     (old,) = first.chains[0]
     (a,), (b,) = near.chains[0], wide.chains[0]
