@@ -8,6 +8,7 @@ backends see the same links. Antennas below ``MIN_AGL_M`` are raised to it and f
 
 from __future__ import annotations
 
+import itertools
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
@@ -34,8 +35,31 @@ MIN_AGL_M = 0.5  # ITM's lowest antenna height
 WARN_AGL_RAISED = 0x10000  # an antenna below MIN_AGL_M was raised to it
 WARN_SHORT_LINK = 0x20000  # too short for a terrain profile: free-space loss at the true distance
 MODE_FREE_SPACE = 0
-CHUNK_LINKS = 128  # links per profile chunk (sorted by length) in the itm backend
-MAX_CHUNKS = 128
+CHUNK_MIN_LINKS = 512  # a profile chunk (links sorted by length) holds at least this many links …
+CHUNK_MAX_LINKS = 4096  # … at most this many …
+CHUNK_LENGTH_RATIO = 1.25  # … and, above the least, profiles at most this much longer than its first
+
+
+def chunk_bounds(
+    n_sorted: IntArray,
+    min_links: int = CHUNK_MIN_LINKS,
+    max_links: int = CHUNK_MAX_LINKS,
+    ratio: float = CHUNK_LENGTH_RATIO,
+) -> list[int]:
+    """Chunk boundaries [0, …, B] over links sorted by profile length `n_sorted` (B,), ascending.
+
+    A chunk takes the links whose length is within `ratio` of its first link's (its padded profile
+    matrix is then at most that much larger than the real work), at least `min_links` of them (a
+    chunk's fixed cost of NumPy calls is worth as much as several hundred links) and at most
+    `max_links` (memory). Every chunk holds at least one link; B = 0 gives [0].
+    """
+    B = int(n_sorted.shape[0])
+    bounds = [0]
+    while bounds[-1] < B:
+        s = bounds[-1]
+        e = int(np.searchsorted(n_sorted, ratio * max(float(n_sorted[s]), 1.0), side="right"))
+        bounds.append(min(max(e, s + min_links), s + max_links, B))
+    return bounds
 
 
 @dataclass(frozen=True)
@@ -211,14 +235,16 @@ class ItmModel(PathLossModel):
         geo = path_geometry(links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg, t.ppd)
         B = links.size
         order = np.argsort(geo.n_loop, kind="stable")
-        n_chunks = int(np.clip(B // CHUNK_LINKS, 1, MAX_CHUNKS))
+        bounds = chunk_bounds(geo.n_loop[order])
         sorted_links = links.subset(order)
         sorted_geo = geo.take(order)
         build = splat_profiles if self.profile == "splat" else full_profiles
         chunks = []
-        for idx in np.array_split(np.arange(B), n_chunks):
-            sub = sorted_links.subset(idx) if n_chunks > 1 else sorted_links
-            sub_geo = sorted_geo.take(idx) if n_chunks > 1 else sorted_geo
+        whole = len(bounds) == 2
+        for lo, hi in itertools.pairwise(bounds):
+            idx = np.arange(lo, hi)
+            sub = sorted_links if whole else sorted_links.subset(idx)
+            sub_geo = sorted_geo if whole else sorted_geo.take(idx)
             chunks.append(build(t, sub.tx_lat_deg, sub.tx_lonw_deg, sub.rx_lat_deg, sub.rx_lonw_deg, sub_geo))
         p = self.params
         res = point_to_point(

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from splat.geo import EnuFrame
 from splat.itm import free_space_loss_db, point_to_point
-from splat.pathloss import ItmModel
+from splat.pathloss import ItmModel, chunk_bounds
 from splat.terrain import Terrain
 
 heights = st.lists(st.integers(0, 500), min_size=3, max_size=200)
@@ -73,12 +75,50 @@ def test_backend_symmetric_on_flat_terrain(
 
 
 def test_batch_equals_one_by_one(terrain: Terrain, frame: EnuFrame) -> None:
-    """Chunking by profile length must not change any link's loss."""
+    """Chunking by profile length must not change any link's loss (beyond the last bits of a BLAS row sum)."""
     from splat.linkgen import uav_links
     from splat.terrain import SiteTerrain
 
-    tx, rx = uav_links(SiteTerrain(terrain, frame), 700, seed=3)
+    n = 6000  # several chunks (splat.pathloss.chunk_bounds), and a 700-link batch of one or two
+    tx, rx = uav_links(SiteTerrain(terrain, frame), n, seed=3)
     model = ItmModel(terrain, frame)
     batch = model.loss_db(tx, rx)
-    singles = np.array([model.loss_db(tx[i : i + 1], rx[i : i + 1])[0] for i in range(0, 700, 23)])
-    assert np.array_equal(batch[::23], singles)
+    assert len(chunk_bounds(np.sort(path_n_loop(model, tx, rx)))) > 3
+    part = model.loss_db(tx[:700], rx[:700])
+    singles = np.array([model.loss_db(tx[i : i + 1], rx[i : i + 1])[0] for i in range(0, n, 97)])
+    np.testing.assert_allclose(batch[:700], part, rtol=0.0, atol=1e-9)
+    np.testing.assert_allclose(batch[::97], singles, rtol=0.0, atol=1e-9)
+
+
+def path_n_loop(model: ItmModel, tx: np.ndarray, rx: np.ndarray) -> np.ndarray:
+    """The links' profile lengths (SPLAT!'s loop samples), as the backend sorts them."""
+    from splat.pathloss import links_from_enu
+    from splat.splat_path import path_geometry
+
+    assert model.frame is not None
+    links = links_from_enu(model.terrain, model.frame, tx, rx)
+    ends = (links.tx_lat_deg, links.tx_lonw_deg, links.rx_lat_deg, links.rx_lonw_deg)
+    geo = path_geometry(*ends, model.terrain.ppd)
+    return np.asarray(geo.n_loop)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.lists(st.integers(0, 3000), min_size=0, max_size=20000),
+    st.integers(1, 600),
+    st.integers(1, 3000),
+    st.floats(1.0, 3.0),
+)
+def test_chunks_partition_the_sorted_links(n: list[int], min_links: int, extra: int, ratio: float) -> None:
+    """Chunks cover every link once, in order; each is within its size limits or its length ratio."""
+    lengths = np.sort(np.asarray(n, dtype=np.int64))
+    max_links = min_links + extra
+    b = chunk_bounds(lengths, min_links, max_links, ratio)
+    assert b[0] == 0 and b[-1] == len(n)
+    sizes = np.diff(b)
+    assert np.all(sizes >= 1) and np.all(sizes <= max_links)
+    for lo, hi in itertools.pairwise(b):
+        short = hi - lo < min_links
+        assert not short or hi == len(n)  # only the last chunk may be short of min_links
+        if hi - lo > min_links:  # beyond min_links, a chunk grew only within the length ratio
+            assert lengths[hi - 1] <= ratio * max(lengths[lo], 1)
