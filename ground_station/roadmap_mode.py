@@ -246,7 +246,8 @@ class RoadmapMode(ChainMode):
 
         First an extension point per moving target whose chain's end will not reach it two
         look-aheads on; then, if the plan leaves a target unserved (standing by, a spare would fly
-        towards it), points near the planned relays' medoid. Other spares get no slot: they stand by.
+        towards it), points spread over the primary chains' relays (``spare_points``, k-centre). Other
+        spares get no slot: they stand by.
         """
         core = self.core
         assert core is not None
@@ -267,9 +268,10 @@ class RoadmapMode(ChainMode):
             if x is not None:
                 waits.append(x)
         if len(waits) < n and any(not cs for cs in plan.chains):
+            primary = np.asarray([c for cs in plan.chains if cs for c in cs[0]], dtype=np.int64)
             more = spare_points(
                 core.points, np.asarray(nodes, dtype=np.int64), n - len(waits), core.sep_m,
-                np.asarray(waits, dtype=np.int64),
+                np.asarray(waits, dtype=np.int64), primary,
             )  # fmt: skip
             waits += [int(c) for c in more]
         return np.asarray(waits, dtype=np.int64)

@@ -4,10 +4,10 @@ A UAV that the plan gives no relay slot (no chain and no second chain needs it) 
 replaces a lost relay or joins a chain that grows. Without a slot it would stand by in the weakest
 target's chain (``agents.standby``), which for a target the plan does not serve (unreachable, or
 dropped when the fleet is short) is the hop from the base to that target: kilometres from every
-relay it could replace. So when the plan leaves a target unserved, the ground station gives each
-spare a lattice candidate near the medoid of the planned relays (the one with the least summed
-distance to the others): the flight to a lost relay is then about half the relays' spread at most.
-While every target is planned, spares stand by in the weakest chain as before.
+relay it could replace. So when the plan leaves a target unserved, the ground station gives the
+spares lattice candidates spread over the primary chains' relays (``spare_points``: greedy
+k-centre, the farthest relay's nearest spare as near as can be): one spare waits at the relays'
+centre, more split them. While every target is planned, spares stand by in the weakest chain.
 
 A moving target's chain grows when the target leaves its end relay's reach; the new relay then comes
 from wherever a spare is, and the chain's UAVs shift towards it. So first, for each moving target
@@ -24,15 +24,6 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
-
-
-def medoid(points: FloatArray) -> int:
-    """Index of the point (n, 3; ENU m) with the least summed distance to all the others (n ≥ 1)."""
-    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    if len(p) == 0:
-        raise ValueError("medoid of no points")
-    d = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=2)
-    return int(np.argmin(d.sum(axis=1)))
 
 
 def _apart(taken: FloatArray, p: FloatArray, sep_m: float) -> bool:
@@ -65,31 +56,49 @@ def extension_point(
 
 
 def spare_points(
-    candidates: FloatArray, planned: IntArray, n: int, sep_m: float, also: IntArray | None = None
+    candidates: FloatArray,
+    planned: IntArray,
+    n: int,
+    sep_m: float,
+    also: IntArray | None = None,
+    cover: IntArray | None = None,
 ) -> IntArray:
-    """`n` candidate indices for spares: the nearest to the planned relays' medoid that keep `sep_m`.
+    """`n` candidate indices for spares, spread so that every covered relay has a spare near it.
 
     candidates: the lattice (N, 3; ENU m); planned: indices of the candidates the plan's chains use
-    (at least one); also: other candidates taken (spares placed already), kept apart from but not
-    in the medoid. Each chosen point is at least `sep_m` from every planned point, every point of
-    `also` and every other chosen one (two UAVs never share a point); fewer than `n` come back when
-    the lattice runs out.
+    (at least one); cover: those whose loss a spare must repair (default: all planned, e.g. only the
+    primary chains' when second chains back the others up); also: other candidates taken (spares
+    placed already), kept apart from and counted as covering. Greedy k-centre: each spare in turn
+    takes the free point that makes the farthest covered relay's nearest spare nearest (ties: the
+    least summed distance), so one spare waits at the relays' centre (minimax, the flight to the
+    farthest relay halved at best) and more split the relays among them. Each chosen point is at least
+    `sep_m` from every planned point, every point of `also` and every other chosen one (two UAVs never
+    share a point); fewer than `n` come back when the lattice runs out.
     """
     pts = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
     used = np.asarray(planned, dtype=np.int64)
     if n <= 0 or used.size == 0:
         return np.zeros(0, dtype=np.int64)
-    centre = pts[used[medoid(pts[used])]]
     more = np.zeros(0, dtype=np.int64) if also is None else np.asarray(also, dtype=np.int64)
+    targets = pts[used if cover is None or len(cover) == 0 else np.asarray(cover, dtype=np.int64)]
     fixed = pts[np.concatenate([used, more])]
-    # the candidates apart from every planned and placed point, nearest the medoid first
     d_fixed = np.linalg.norm(pts[:, None, :] - fixed[None, :, :], axis=2).min(axis=1)
     free = np.flatnonzero(d_fixed >= sep_m)
-    free = free[np.argsort(np.linalg.norm(pts[free] - centre, axis=1), kind="stable")]
+    d = np.linalg.norm(pts[free][:, None, :] - targets[None, :, :], axis=2)  # (F, R)
+    near = (
+        np.linalg.norm(targets[:, None, :] - pts[more][None, :, :], axis=2).min(axis=1)
+        if more.size
+        else np.full(len(targets), np.inf)
+    )
+    ok = np.ones(len(free), dtype=bool)
     out: list[int] = []
-    for i in free:
-        if len(out) == n:
-            break
-        if _apart(pts[np.asarray(out, dtype=np.int64)], pts[i], sep_m):
-            out.append(int(i))
+    while len(out) < n and ok.any():
+        reach = np.minimum(d, near[None, :])
+        worst, total = reach.max(axis=1), reach.sum(axis=1)
+        worst[~ok] = np.inf
+        best = np.flatnonzero(worst == worst.min())
+        j = int(best[np.argmin(total[best])])
+        out.append(int(free[j]))
+        near = reach[j]
+        ok &= np.linalg.norm(pts[free] - pts[free[j]], axis=1) >= sep_m
     return np.asarray(out, dtype=np.int64)

@@ -1,25 +1,57 @@
-"""Spare UAVs' points (ground_station.roadmap_spares): near the relays' medoid, apart from every relay."""
+"""Spare UAVs' points (ground_station.roadmap_spares): spread over the relays (k-centre), apart from each."""
 
 from __future__ import annotations
+
+import itertools
 
 import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ground_station.roadmap_spares import extension_point, medoid, spare_points
+from ground_station.roadmap_spares import extension_point, spare_points
+
+GRID = np.array([[x, y, 500.0] for x in range(0, 3001, 300) for y in (0.0, 300.0)])
+CHAIN = np.array([i for i, p in enumerate(GRID) if p[1] == 0.0 and p[0] in (0.0, 1500.0, 3000.0)])
 
 
-def test_the_medoid_of_a_line_is_its_middle_point() -> None:
-    line = np.array([[0.0, 0.0, 0.0], [100.0, 0.0, 0.0], [250.0, 0.0, 0.0], [900.0, 0.0, 0.0], [50.0, 0, 0]])
-    assert medoid(line) == 1
+def _farthest(pts: np.ndarray, relays: np.ndarray, spares: np.ndarray) -> float:
+    """The farthest relay's distance to its nearest spare (m)."""
+    d = np.linalg.norm(pts[relays][:, None, :] - pts[spares][None, :, :], axis=2)
+    return float(d.min(axis=1).max())
 
 
-def test_spares_take_the_free_points_nearest_the_middle_of_the_chain() -> None:
-    grid = np.array([[x, y, 500.0] for x in range(0, 3001, 300) for y in (0.0, 300.0)])
-    chain = np.array([i for i, p in enumerate(grid) if p[1] == 0.0 and p[0] in (0.0, 1500.0, 3000.0)])
-    got = spare_points(grid, chain, 2, 150.0)
-    assert len(got) == 2 and not set(got.tolist()) & set(chain.tolist())
-    assert all(np.linalg.norm(grid[g] - grid[chain[1]]) <= 300.0 + 1e-9 for g in got)
+def test_one_spare_waits_at_the_middle_of_the_chain() -> None:
+    got = spare_points(GRID, CHAIN, 1, 150.0)
+    assert len(got) == 1 and got[0] not in CHAIN
+    assert np.linalg.norm(GRID[got[0]] - GRID[CHAIN[1]]) <= 300.0 + 1e-9
+
+
+def test_three_spares_split_a_long_chain_so_that_each_relay_has_one_near() -> None:
+    """Nearest the middle, three spares would leave both ends 1.2 km or more from every spare."""
+    got = spare_points(GRID, CHAIN, 3, 150.0)
+    assert len(got) == 3 and not set(got.tolist()) & set(CHAIN.tolist())
+    assert _farthest(GRID, CHAIN, got) <= 300.0 + 1e-9
+
+
+def test_only_the_covered_relays_pull_the_spares() -> None:
+    """A second chain's relay (not covered) is kept apart from but does not draw the spare."""
+    got = spare_points(GRID, CHAIN, 1, 150.0, cover=CHAIN[:1])
+    assert np.linalg.norm(GRID[got[0]] - GRID[CHAIN[0]]) <= 300.0 + 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(min_value=0, max_value=2**31 - 1), st.integers(min_value=1, max_value=6))
+def test_one_spare_is_the_minimax_point_and_more_never_leave_a_relay_farther(seed: int, k: int) -> None:
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform(0.0, 4000.0, size=(150, 3))
+    planned = rng.choice(len(pts), size=k, replace=False).astype(np.int64)
+    sep = 100.0
+    free = [i for i in range(len(pts)) if np.min(np.linalg.norm(pts[planned] - pts[i], axis=1)) >= sep]
+    brute = min(_farthest(pts, planned, np.array([i])) for i in free)
+    one = spare_points(pts, planned, 1, sep)
+    assert _farthest(pts, planned, one) == brute
+    reach = [_farthest(pts, planned, spare_points(pts, planned, n, sep)) for n in range(1, 5)]
+    assert all(b <= a + 1e-9 for a, b in itertools.pairwise(reach))
 
 
 @settings(max_examples=60, deadline=None)
