@@ -69,3 +69,31 @@ def test_the_service_corpus_section_counts_the_goals_over_servable_targets(tmp_p
     assert "| relays within one of the bound's k_l | 1 / 2 |" in text  # T2: 6 relays against k = 4
     assert "| served again ≤ 15 s after a UAV loss (targets served before it) | 1 / 1 |" in text
     assert "| x/seed 3 | T3 | — | 0 | ✗ | ✗ | 700 |" in text
+
+
+def test_the_fleet_short_targets_the_bound_proves_are_set_aside_least_served_first(tmp_path: Path) -> None:
+    """fleet_short = 1: of T1–T3 (all servable alone), the least served (T3, never served) is set aside;
+    T2 (0.5) still counts against the rule's targets."""
+    row = {
+        "case": "y/seed 1",
+        "seed": 1,
+        "targets": ["T1", "T2", "T3"],
+        "bound_k": [1, 2, 5],
+        "fleet_short": 1,
+        "planner_relays": [1, 2, 0],
+        "served_after_first": [0.99, 0.5, 0.0],
+        "first_over_straight": [1.0, 1.1, None],
+        "first_served_s": [50.0, 80.0, None],
+        "outage_after_events": [],
+    }
+    results = tmp_path / "results"
+    results.mkdir()
+    rep = {"bench": "service --corpus", "cpu": "cpu", "date": "d", "commit": "c", "results": [row]}
+    (results / "service_corpus.json").write_text(json.dumps(rep))
+    page = tmp_path / "results.md"
+    assert main(["report", "--results", str(results), "--out", str(page)]) == 0
+    text = page.read_text()
+    over_all, over_rule = text.split("With the fleet-short targets aside (1 of 3")
+    assert "| ≥ 90% of the ticks after first service | 1 / 3 |" in over_all
+    assert "| ≥ 90% of the ticks after first service | 1 / 2 |" in over_rule
+    assert "| first service ≤ 1.5× straight flight | 2 / 2 |" in over_rule

@@ -6,6 +6,8 @@ duration (600–900 s: far targets can be reached); the static losses are cached
 station plans before tick 0 and a run is the same for a seed. One row per scenario and seed:
 
 - ``bound_k``: the placement bound's k_l per target (docs/results/bound.json, worst over the track);
+- ``fleet_short``: how many targets the bound proves the fleet after its losses must leave unserved
+  at once (bound.json's ``fleet_short.must_drop``; None without it);
 - ``planner_relays`` / ``planner_fewest``: the relays of each target's primary chain in the ground
   station's last plan, and k_l on the hop graph at that plan (its log's topology reasons);
 - ``served_after_first``: per target, the fraction of ticks served after its first service;
@@ -48,13 +50,27 @@ def with_roadmap(text: str) -> str:
 
 def bound_k() -> dict[str, list[int | None]]:
     """Per scenario, the bound's k_l per target (empty without docs/results/bound.json)."""
+    return {name: [t.get("k") for t in r["targets"]] for name, r in _bound_rows().items()}
+
+
+def bound_must_drop() -> dict[str, int]:
+    """Per scenario, the targets the bound proves the fleet must leave unserved at once (fleet short)."""
+    return {
+        name: int(r["fleet_short"]["must_drop"])
+        for name, r in _bound_rows().items()
+        if isinstance(r.get("fleet_short"), dict)
+    }
+
+
+def _bound_rows() -> dict[str, dict[str, Any]]:
+    """docs/results/bound.json's per-scenario rows by scenario name (empty without the file)."""
     if not BOUND.is_file():
         return {}
-    out: dict[str, list[int | None]] = {}
-    for r in json.loads(BOUND.read_text()).get("results", []):
-        if isinstance(r.get("targets"), list) and "@" in r.get("case", ""):
-            out[r["case"].split(" @")[0]] = [t.get("k") for t in r["targets"]]
-    return out
+    return {
+        r["case"].split(" @")[0]: r
+        for r in json.loads(BOUND.read_text()).get("results", [])
+        if isinstance(r.get("targets"), list) and "@" in r.get("case", "")
+    }
 
 
 def planner_figures(summ: dict[str, Any]) -> tuple[list[int] | None, list[int | None] | None]:
@@ -141,7 +157,9 @@ def _targets(summ: dict[str, Any]) -> list[tuple[str, dict[str, Any]]]:
     return list(t.items()) if isinstance(t, dict) else [(str(i), r) for i, r in enumerate(t)]
 
 
-def _row(f: Path, seed: int, duration: float | None, kb: list[int | None] | None) -> dict[str, Any]:
+def _row(
+    f: Path, seed: int, duration: float | None, kb: list[int | None] | None, drop: int | None
+) -> dict[str, Any]:
     """Run scenario file f with a seed and make its result row."""
     summ = run_one(f, seed, duration)
     tg = _targets(summ)
@@ -165,6 +183,7 @@ def _row(f: Path, seed: int, duration: float | None, kb: list[int | None] | None
         seed=seed,
         targets=[n for n, _ in tg],
         bound_k=kb or fewest_over_track(f),
+        fleet_short=drop,
         planner_relays=summ.get("planner_relays"),
         planner_fewest=summ.get("planner_fewest"),
         served_after_first=[round(x, 3) for x in frac],
@@ -192,10 +211,12 @@ def run(
     want = list(QUICK) if quick and names is None else names
     files = [f for f in files if want is None or f.stem in want]
     seeds = [first_seed] if quick else list(range(first_seed, first_seed + max(1, runs)))
-    kb = bound_k()
+    kb, drop = bound_k(), bound_must_drop()
     for f in files:
         fill_cache(f)
-    cases = [(f, seed, 60.0 if quick else None, kb.get(f.stem)) for f in files for seed in seeds]
+    cases = [
+        (f, seed, 60.0 if quick else None, kb.get(f.stem), drop.get(f.stem)) for f in files for seed in seeds
+    ]
     if jobs <= 1:
         return [_row(*c) for c in cases]
     ctx = multiprocessing.get_context("spawn")  # a fresh interpreter per worker: no inherited state

@@ -7,6 +7,11 @@ the targets the placement bound calls servable (``bound_k`` not None), per row:
 - relays of the planner's last primary chain within one of the bound's k_l (served targets);
 - after each UAV loss, the targets served before it that are served again within 15 s and 60 s
   (0 s: never interrupted).
+
+Then the same goals with the fleet-short targets aside: where the bound proves that the fleet after
+its losses must leave ``fleet_short`` of the reachable targets unserved at once, that many of the
+row's targets, the least served ones, are the ones its rule (docs/planner.md, "Priority") left out;
+the goals hold for the targets it serves.
 """
 
 from __future__ import annotations
@@ -23,12 +28,27 @@ def _fmt(x: float | None, digits: int = 2) -> str:
     return "✗" if x is None else f"{x:.{digits}f}"
 
 
-def goal_counts(rows: list[dict[str, Any]]) -> dict[str, int]:
-    """The goals met over all rows' servable targets (see the module docstring)."""
-    c = dict.fromkeys(
-        ("servable", "served", "after_first", "first", "relays", "losses", "repair_15", "repair_60"), 0
-    )
+GOALS = ("servable", "served", "after_first", "first", "relays", "losses", "repair_15", "repair_60")
+
+
+def short_targets(r: dict[str, Any]) -> set[int]:
+    """The row's targets left out as fleet short: its `fleet_short` least-served servable ones."""
+    ks, fr = r.get("bound_k") or [], r.get("served_after_first") or []
+    ratio = r.get("first_over_straight") or []
+    servable = [i for i, k in enumerate(ks) if k is not None]
+
+    def served(i: int) -> float:
+        return fr[i] if i < len(fr) and i < len(ratio) and ratio[i] is not None else -1.0
+
+    return set(sorted(servable, key=lambda i: (served(i), i))[: int(r.get("fleet_short") or 0)])
+
+
+def goal_counts(rows: list[dict[str, Any]], fleet_short: bool = False) -> dict[str, int]:
+    """The goals met over all rows' servable targets (see the module docstring); with `fleet_short`,
+    over those the rule serves (each row's fleet-short targets aside)."""
+    c = dict.fromkeys(GOALS, 0)
     for r in rows:
+        aside = short_targets(r) if fleet_short else set()
         ks, fr, ratio = (
             r.get("bound_k") or [],
             r.get("served_after_first") or [],
@@ -37,7 +57,7 @@ def goal_counts(rows: list[dict[str, Any]]) -> dict[str, int]:
         relays = r.get("planner_relays") or [None] * len(ks)
         first = r.get("first_served_s") or [None] * len(ks)
         for i, k in enumerate(ks):
-            if k is None:
+            if k is None or i in aside:
                 continue
             c["servable"] += 1
             served = i < len(ratio) and ratio[i] is not None
@@ -63,8 +83,8 @@ def render_service_corpus(rep: dict[str, Any], source: str) -> str:
         f"{rep.get('date', 'undated')}, commit `{rep.get('commit', 'unknown')}`"
     )
     seeds = sorted({r.get("seed") for r in rows if r.get("seed") is not None})
-    c = goal_counts(rows)
-    n = c["servable"]
+    c, cs = goal_counts(rows), goal_counts(rows, fleet_short=True)
+    n, ns = c["servable"], cs["servable"]
     lines = [f"## {rep['bench']}", "", prov, "", f"Seeds {', '.join(map(str, seeds))}; lockstep.", ""]
     lines += [
         "| goal (servable targets of every scenario and seed) | met |",
@@ -76,6 +96,16 @@ def render_service_corpus(rep: dict[str, Any], source: str) -> str:
         f"| served again ≤ {REPAIR_S[0]:.0f} s after a UAV loss (targets served before it) "
         f"| {c['repair_15']} / {c['losses']} |",
         f"| served again ≤ {REPAIR_S[1]:.0f} s after a UAV loss | {c['repair_60']} / {c['losses']} |",
+        "",
+        f"With the fleet-short targets aside ({n - ns} of {n}: where the bound proves the fleet after its "
+        "losses must leave targets unserved at once, that many of the run's least-served ones):",
+        "",
+        "| goal (targets the rule serves) | met |",
+        "|---|---|",
+        f"| ≥ {SERVED_GOAL:.0%} of the ticks after first service | {cs['after_first']} / {ns} |",
+        f"| first service ≤ {FIRST_GOAL}× straight flight | {cs['first']} / {ns} |",
+        f"| served again ≤ {REPAIR_S[0]:.0f} s after a UAV loss | {cs['repair_15']} / {cs['losses']} |",
+        f"| served again ≤ {REPAIR_S[1]:.0f} s after a UAV loss | {cs['repair_60']} / {cs['losses']} |",
         "",
         "| case | target | bound k_l | relays | served after first | first / straight "
         "| outage after losses (s) |",

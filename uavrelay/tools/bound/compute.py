@@ -4,6 +4,8 @@ A target is taken at its start position and, if it moves, at every `track_step_s
 the scenario's end; its k_l is the worst (largest) of those. It is servable when k_l ≤ the fleet after
 its scheduled losses (every UAV that ever flies, less those lost). The tree bound for all targets is
 taken at each of those times with every target where it is then; the figure is the worst time's.
+``fleet_short.must_drop`` is the most reachable targets the fleet after its losses must leave
+unserved at one of those times (``steiner.fleet_short``: proven by the 3-terminal bounds).
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from ground_station.roadmap_setup import roadmap_spec, scenario_graph, static_lo
 from uavrelay.loss_pool import LossPool
 from uavrelay.runtime import World, build_world
 from uavrelay.scenario import Scenario
-from uavrelay.tools.bound.steiner import TargetHops, TreeBound, tree_bound
+from uavrelay.tools.bound.steiner import TargetHops, TreeBound, fleet_short, tree_bound
 
 
 @dataclass(frozen=True)
@@ -132,10 +134,13 @@ def scenario_bound(scn: Scenario, opts: BoundOptions) -> dict[str, Any]:
             }
         )
     trees: list[TreeBound] = []
+    short: list[int] = []  # per time: reachable targets the fleet must leave unserved (proven)
     for ti in range(len(times)):
         ths = [per_time[ti][li][0] for li in range(len(scn.targets))]
         ks_t = [fewest_relays(d_base, th.idx, th.direct) for th in ths]
-        trees.append(tree_bound(graph, d_base, ths, ks_t))
+        d_tgts = [hop_distances(graph.adj, th.idx) for th in ths]
+        trees.append(tree_bound(graph, d_base, ths, ks_t, d_tgts))
+        short.append(fleet_short(d_base, d_tgts, ks_t, fleet))
     worst_tree = max(trees, key=lambda tb: (tb.lower is None, tb.lower or 0, tb.upper or 0))
     return {
         "scenario": scn.name,
@@ -160,6 +165,7 @@ def scenario_bound(scn: Scenario, opts: BoundOptions) -> dict[str, Any]:
             "all_servable": worst_tree.upper is not None and worst_tree.upper <= fleet,
             "none_together": worst_tree.lower is None or worst_tree.lower > fleet,
         },
+        "fleet_short": {"must_drop": max(short), "at_t_s": times[int(np.argmax(short))]},
         "cache_hit": hit,
         "static_s": round(t_static, 3),
         "wall_s": round(time.perf_counter() - t0, 3),

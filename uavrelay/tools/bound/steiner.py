@@ -69,6 +69,27 @@ def pair_lower_bound(d_base: IntArray, d_tgts: list[IntArray], ks: list[int]) ->
     return best
 
 
+def fleet_short(d_base: IntArray, d_tgts: list[IntArray], ks: list[int | None], fleet: int) -> int:
+    """Fewest reachable targets a fleet of `fleet` relays must leave unserved at once (a proven figure).
+
+    A set of targets needs at least the 3-terminal bound of ``pair_lower_bound`` over its members
+    (max k_l, and each pair's exact {base, l, l'} tree); the largest set whose bound is within the
+    fleet leaves the rest out, so no plan serves more than that many of the reachable targets
+    (k_l not None) together. 0 when some plan may serve them all.
+    """
+    reach = [i for i, k in enumerate(ks) if k is not None]
+    kk = {i: int(ks[i]) for i in reach}  # type: ignore[arg-type]
+    pair: dict[tuple[int, int], int] = {}
+    for a, b in itertools.combinations(reach, 2):
+        pair[a, b] = pair_lower_bound(d_base, [d_tgts[a], d_tgts[b]], [kk[a], kk[b]])
+    for size in range(len(reach), 0, -1):
+        for sub in itertools.combinations(reach, size):
+            need = max([kk[i] for i in sub] + [pair[p] for p in itertools.combinations(sub, 2)])
+            if need <= fleet:
+                return len(reach) - size
+    return len(reach)
+
+
 def _attach(
     coo: sp.coo_matrix, n: int, tree: NDArray[np.bool_], base_idx: IntArray
 ) -> tuple[IntArray, IntArray]:
@@ -206,13 +227,21 @@ def steiner_milp(
 
 
 def tree_bound(
-    graph: HopGraph, d_base: IntArray, targets: list[TargetHops], ks: list[int | None]
+    graph: HopGraph,
+    d_base: IntArray,
+    targets: list[TargetHops],
+    ks: list[int | None],
+    d_tgts: list[IntArray] | None = None,
 ) -> TreeBound:
-    """Bounds on the relays a tree serving every target needs (MILP where within its budget)."""
+    """Bounds on the relays a tree serving every target needs (MILP where within its budget).
+
+    `d_tgts`: the targets' relay counts (``hop_distances`` from each hop set), if already computed.
+    """
     if any(k is None for k in ks):
         return TreeBound(None, None, "some target unreachable")
     kk = [int(k) for k in ks if k is not None]
-    d_tgts = [hop_distances(graph.adj, t.idx) for t in targets]
+    if d_tgts is None:
+        d_tgts = [hop_distances(graph.adj, t.idx) for t in targets]
     lower = pair_lower_bound(d_base, d_tgts, kk)
     relays = heuristic_tree(graph, targets)
     upper = sum(kk) if relays is None else min(len(relays), sum(kk))
