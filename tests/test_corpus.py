@@ -80,6 +80,8 @@ def test_bound_command_on_a_corpus_scenario(tmp_path: Path) -> None:
     tree = next(r for r in rep["results"] if r["metric"].startswith("relays"))
     ks = [t["k"] for t in tree["targets"]]
     assert all(k is not None for k in ks) and max(ks) <= tree["tree"]["lower"] <= sum(ks)
+    # islands_sw_m4: 4 UAVs, a tree of at most 4 relays for both targets: the fleet need drop none
+    assert tree["tree"]["upper"] <= tree["fleet_after_losses"] and tree["fleet_short"]["must_drop"] == 0
     assert not tree["cache_hit"]
     again = json.loads(_bound(scn, "--step-m", "400", "--json", "--cache", str(tmp_path / "c")).stdout)
     again_tree = next(r for r in again["results"] if r["metric"].startswith("relays"))

@@ -40,7 +40,11 @@ computes the ITM losses among them once (cached), keeps the hops that hold at a 
 below their limit (σ the scenario's shadowing), and counts the fewest relays k_l per target (the
 worst over its track for a moving target, sampled every 60 s) and the fewest for all targets
 together (a node-weighted Steiner tree). A target is servable when k_l ≤ the fleet after its
-scheduled losses. See [planner.md](planner.md#the-placement-bound). Servable targets of the corpus:
+scheduled losses. "Fleet short" is how many of the reachable targets that fleet must leave unserved
+at once at some time of the track: no set of more targets has a 3-terminal tree bound within it
+(max k_l, and every pair's exact tree with the base), so no plan serves them all; the planner's rule
+then decides which ([planner.md](planner.md), "Priority"). See
+[planner.md](planner.md#the-placement-bound). Servable targets of the corpus:
 **{servable} of {total} ({share:.0f} %)** at lattice step {step:g} m.
 
 {bound}

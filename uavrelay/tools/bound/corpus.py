@@ -136,6 +136,9 @@ def bound_table(results: list[dict[str, Any]]) -> str:
                 if tr["lower"] != tr["upper"]
                 else str(tr["lower"]),
                 "method": tr["method"],
+                "short": "—"
+                if not isinstance(r.get("fleet_short"), dict)
+                else str(r["fleet_short"]["must_drop"]),
                 "cands": r["candidates"],
                 "hops": r["hops"],
             }
@@ -149,6 +152,7 @@ def bound_table(results: list[dict[str, Any]]) -> str:
         ("servable", "servable"),
         ("tree", "relays, all targets"),
         ("method", "how"),
+        ("short", "fleet short (targets)"),
         ("cands", "candidates"),
         ("hops", "hops"),
     ]
