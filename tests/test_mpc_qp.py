@@ -133,7 +133,10 @@ def test_update_gives_the_same_solution_as_a_fresh_build(seed: int) -> None:
         # the energy term is tiny (α ≈ 1e-4), so the optimum is flat in V: compare the objective tightly
         obj = [0.5 * s.x @ (qp.p_diag * s.x) + qp.c @ s.x for s in (updated, fresh)]
         assert obj[0] == pytest.approx(obj[1], rel=1e-6, abs=1e-7)
-        assert np.allclose(updated.x, fresh.x, atol=1e-2)
+        # and x within the band that objective tolerance leaves along each coordinate, √(2·1e-7 / p_i):
+        # at p_i = 1.8e-4 (a velocity) 0.033 m/s; seed 15963 differs by 0.016 m/s there (both optimal)
+        band = np.sqrt(2e-7 / np.maximum(qp.p_diag, 1e-12))
+        assert np.all(np.abs(updated.x - fresh.x) <= np.maximum(1e-2, band))
 
 
 def _planner() -> MpcPlanner:
