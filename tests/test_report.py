@@ -44,6 +44,17 @@ def test_a_bad_results_file_is_one_error_and_the_old_page_is_kept(
     assert "make bench" in capsys.readouterr().err
 
 
+def _service_page(tmp_path: Path, row: dict[str, object]) -> str:
+    """`uavrelay report` over one service --corpus row: the page's text."""
+    results = tmp_path / "results"
+    results.mkdir()
+    rep = {"bench": "service --corpus", "cpu": "cpu", "date": "d", "commit": "c", "results": [row]}
+    (results / "service_corpus.json").write_text(json.dumps(rep))
+    page = tmp_path / "results.md"
+    assert main(["report", "--results", str(results), "--out", str(page)]) == 0
+    return page.read_text()
+
+
 def test_the_service_corpus_section_counts_the_goals_over_servable_targets(tmp_path: Path) -> None:
     row = {
         "case": "x/seed 3",
@@ -57,13 +68,7 @@ def test_the_service_corpus_section_counts_the_goals_over_servable_targets(tmp_p
         # T1 served before the loss at 200 s, back after 12 s; T2 first served after it: not counted
         "outage_after_events": [{"kind": "uav_lost", "t": 200.0, "uav": 1, "outage_s": [12.0, 100.0, 700.0]}],
     }
-    results = tmp_path / "results"
-    results.mkdir()
-    rep = {"bench": "service --corpus", "cpu": "cpu", "date": "d", "commit": "c", "results": [row]}
-    (results / "service_corpus.json").write_text(json.dumps(rep))
-    page = tmp_path / "results.md"
-    assert main(["report", "--results", str(results), "--out", str(page)]) == 0
-    text = page.read_text()
+    text = _service_page(tmp_path, row)
     assert "| ≥ 90% of the ticks after first service | 1 / 2 |" in text
     assert "| first service ≤ 1.5× straight flight | 1 / 2 |" in text
     assert "| relays within one of the bound's k_l | 1 / 2 |" in text  # T2: 6 relays against k = 4
@@ -86,13 +91,7 @@ def test_the_fleet_short_targets_the_bound_proves_are_set_aside_least_served_fir
         "first_served_s": [50.0, 80.0, None],
         "outage_after_events": [],
     }
-    results = tmp_path / "results"
-    results.mkdir()
-    rep = {"bench": "service --corpus", "cpu": "cpu", "date": "d", "commit": "c", "results": [row]}
-    (results / "service_corpus.json").write_text(json.dumps(rep))
-    page = tmp_path / "results.md"
-    assert main(["report", "--results", str(results), "--out", str(page)]) == 0
-    text = page.read_text()
+    text = _service_page(tmp_path, row)
     over_all, over_rule = text.split("With the fleet-short targets aside (1 of 3")
     assert "| ≥ 90% of the ticks after first service | 1 / 3 |" in over_all
     assert "| ≥ 90% of the ticks after first service | 1 / 2 |" in over_rule
