@@ -35,31 +35,49 @@ MIN_AGL_M = 0.5  # ITM's lowest antenna height
 WARN_AGL_RAISED = 0x10000  # an antenna below MIN_AGL_M was raised to it
 WARN_SHORT_LINK = 0x20000  # too short for a terrain profile: free-space loss at the true distance
 MODE_FREE_SPACE = 0
-CHUNK_MIN_LINKS = 512  # a profile chunk (links sorted by length) holds at least this many links …
-CHUNK_MAX_LINKS = 4096  # … at most this many …
-CHUNK_LENGTH_RATIO = 1.25  # … and, above the least, profiles at most this much longer than its first
+CHUNK_FIXED_SAMPLES = 20000  # a profile chunk's fixed cost, in padded profile samples (2 ms / 0.11 µs)
+CHUNK_MAX_LINKS = 4096  # links per chunk at most (memory)
+CHUNK_GRID = 64  # chunk boundaries on a grid of at most this many steps over the batch (its cost ∝ grid²)
 
 
 def chunk_bounds(
     n_sorted: IntArray,
-    min_links: int = CHUNK_MIN_LINKS,
+    fixed_samples: float = CHUNK_FIXED_SAMPLES,
     max_links: int = CHUNK_MAX_LINKS,
-    ratio: float = CHUNK_LENGTH_RATIO,
+    grid: int = CHUNK_GRID,
 ) -> list[int]:
     """Chunk boundaries [0, …, B] over links sorted by profile length `n_sorted` (B,), ascending.
 
-    A chunk takes the links whose length is within `ratio` of its first link's (its padded profile
-    matrix is then at most that much larger than the real work), at least `min_links` of them (a
-    chunk's fixed cost of NumPy calls is worth as much as several hundred links) and at most
-    `max_links` (memory). Every chunk holds at least one link; B = 0 gives [0].
+    A chunk's profiles are padded to its longest, so it costs about `fixed_samples` (its NumPy calls)
+    plus its links × its longest profile, in profile samples; the boundaries minimise the sum over
+    chunks (a shortest path over boundary points every ceil(B / grid) links), each chunk at most
+    `max_links` links. Measured on a 2-core AMD EPYC (a least-squares fit over chunks of equal
+    profiles): about 2 ms a call, 1.6 µs a link and 0.11 µs a padded sample.
+    Every chunk holds at least one link; B = 0 gives [0].
     """
     B = int(n_sorted.shape[0])
-    bounds = [0]
-    while bounds[-1] < B:
-        s = bounds[-1]
-        e = int(np.searchsorted(n_sorted, ratio * max(float(n_sorted[s]), 1.0), side="right"))
-        bounds.append(min(max(e, s + min_links), s + max_links, B))
-    return bounds
+    if B == 0:
+        return [0]
+    if B * float(n_sorted[-1]) <= fixed_samples and B <= max_links:
+        return [0, B]  # padding it all costs less than one more chunk
+    step = max(1, -(-B // grid))
+    pts = np.unique(np.r_[np.arange(0, B, step), B])  # boundary candidates, 0 … B
+    longest = np.asarray(n_sorted, dtype=np.float64)[pts[1:] - 1]  # a chunk ending at pts[j]: its longest
+    span = max(1, max_links // step)  # a chunk spans at most this many grid steps
+    best = np.full(len(pts), np.inf)
+    best[0] = 0.0
+    prev = np.zeros(len(pts), dtype=np.int64)
+    for j in range(1, len(pts)):
+        i = np.arange(max(0, j - span), j)
+        ok = pts[j] - pts[i] <= max_links
+        i = i[ok] if ok.any() else i[-1:]  # a grid step longer than max_links: one step a chunk
+        cost = best[i] + fixed_samples + (pts[j] - pts[i]) * longest[j - 1]
+        k = int(np.argmin(cost))
+        best[j], prev[j] = cost[k], i[k]
+    out = [len(pts) - 1]
+    while out[-1] != 0:
+        out.append(int(prev[out[-1]]))
+    return [int(pts[j]) for j in reversed(out)]
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import itertools
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -102,23 +103,35 @@ def path_n_loop(model: ItmModel, tx: np.ndarray, rx: np.ndarray) -> np.ndarray:
     return np.asarray(geo.n_loop)
 
 
+def _cost(n: np.ndarray, bounds: list[int], fixed: float) -> float:
+    """A partition's modelled cost: per chunk, the fixed cost plus its links × its longest profile."""
+    return sum(fixed + (hi - lo) * float(n[hi - 1]) for lo, hi in itertools.pairwise(bounds))
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     st.lists(st.integers(0, 3000), min_size=0, max_size=20000),
-    st.integers(1, 600),
-    st.integers(1, 3000),
-    st.floats(1.0, 3.0),
+    st.floats(0.0, 1e5),
+    st.integers(1, 5000),
 )
-def test_chunks_partition_the_sorted_links(n: list[int], min_links: int, extra: int, ratio: float) -> None:
-    """Chunks cover every link once, in order; each is within its size limits or its length ratio."""
+def test_chunks_partition_the_sorted_links(n: list[int], fixed: float, max_links: int) -> None:
+    """Chunks cover every link once, in order, none longer than max_links."""
     lengths = np.sort(np.asarray(n, dtype=np.int64))
-    max_links = min_links + extra
-    b = chunk_bounds(lengths, min_links, max_links, ratio)
+    b = chunk_bounds(lengths, fixed, max_links)
     assert b[0] == 0 and b[-1] == len(n)
     sizes = np.diff(b)
     assert np.all(sizes >= 1) and np.all(sizes <= max_links)
-    for lo, hi in itertools.pairwise(b):
-        short = hi - lo < min_links
-        assert not short or hi == len(n)  # only the last chunk may be short of min_links
-        if hi - lo > min_links:  # beyond min_links, a chunk grew only within the length ratio
-            assert lengths[hi - 1] <= ratio * max(lengths[lo], 1)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.integers(1, 300), min_size=1, max_size=10), st.floats(0.0, 2000.0), st.integers(1, 10))
+def test_chunks_are_the_cheapest_partition(n: list[int], fixed: float, max_links: int) -> None:
+    """Brute force over every partition of a small batch (the grid then holds every link)."""
+    lengths = np.sort(np.asarray(n, dtype=np.int64))
+    got = _cost(lengths, chunk_bounds(lengths, fixed, max_links), fixed)
+    best = np.inf
+    for cuts in itertools.product([False, True], repeat=len(n) - 1):
+        bounds = [0, *[i + 1 for i, c in enumerate(cuts) if c], len(n)]
+        if max(np.diff(bounds)) <= max_links:
+            best = min(best, _cost(lengths, bounds, fixed))
+    assert got == pytest.approx(best)
