@@ -55,13 +55,13 @@ def chunk_bounds(
     profiles): about 2 ms a call, 1.6 µs a link and 0.11 µs a padded sample.
     Every chunk holds at least one link; B = 0 gives [0].
     """
-    B = int(n_sorted.shape[0])
-    if B == 0:
+    size = int(n_sorted.shape[0])
+    if size == 0:
         return [0]
-    if B * float(n_sorted[-1]) <= fixed_samples and B <= max_links:
-        return [0, B]  # padding it all costs less than one more chunk
-    step = max(1, -(-B // grid))
-    pts = np.unique(np.r_[np.arange(0, B, step), B])  # boundary candidates, 0 … B
+    if size * float(n_sorted[-1]) <= fixed_samples and size <= max_links:
+        return [0, size]  # padding it all costs less than one more chunk
+    step = max(1, -(-size // grid))
+    pts = np.unique(np.r_[np.arange(0, size, step), size])  # boundary candidates, 0 … B
     longest = np.asarray(n_sorted, dtype=np.float64)[pts[1:] - 1]  # a chunk ending at pts[j]: its longest
     span = max(1, max_links // step)  # a chunk spans at most this many grid steps
     best = np.full(len(pts), np.inf)
