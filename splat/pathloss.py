@@ -50,8 +50,8 @@ def chunk_bounds(
 
     A chunk's profiles are padded to its longest, so it costs about `fixed_samples` (its NumPy calls)
     plus its links × its longest profile, in profile samples; the boundaries minimise the sum over
-    chunks (a shortest path over boundary points every ceil(B / grid) links), each chunk at most
-    `max_links` links. Measured on a 2-core AMD EPYC (a least-squares fit over chunks of equal
+    chunks (a shortest path over boundary points every min(ceil(B / grid), max_links) links), each
+    chunk at most `max_links` links. Measured on a 2-core AMD EPYC (a least-squares fit over chunks of equal
     profiles): about 2 ms a call, 1.6 µs a link and 0.11 µs a padded sample.
     Every chunk holds at least one link; B = 0 gives [0].
     """
@@ -60,17 +60,15 @@ def chunk_bounds(
         return [0]
     if size * float(n_sorted[-1]) <= fixed_samples and size <= max_links:
         return [0, size]  # padding it all costs less than one more chunk
-    step = max(1, -(-size // grid))
+    step = max(1, min(-(-size // grid), max_links))  # a finer grid where max_links is below a step
     pts = np.unique(np.r_[np.arange(0, size, step), size])  # boundary candidates, 0 … B
     longest = np.asarray(n_sorted, dtype=np.float64)[pts[1:] - 1]  # a chunk ending at pts[j]: its longest
-    span = max(1, max_links // step)  # a chunk spans at most this many grid steps
+    span = max_links // step  # a chunk spans at most this many grid steps (≥ 1)
     best = np.full(len(pts), np.inf)
     best[0] = 0.0
     prev = np.zeros(len(pts), dtype=np.int64)
     for j in range(1, len(pts)):
         i = np.arange(max(0, j - span), j)
-        ok = pts[j] - pts[i] <= max_links
-        i = i[ok] if ok.any() else i[-1:]  # a grid step longer than max_links: one step a chunk
         cost = best[i] + fixed_samples + (pts[j] - pts[i]) * longest[j - 1]
         k = int(np.argmin(cost))
         best[j], prev[j] = cost[k], i[k]

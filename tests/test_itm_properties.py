@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from splat.geo import EnuFrame
@@ -114,6 +114,7 @@ def _cost(n: np.ndarray, bounds: list[int], fixed: float) -> float:
     st.floats(0.0, 1e5),
     st.integers(1, 5000),
 )
+@example(list(range(20000)), 0.0, 100)  # a grid step (313 links) longer than max_links
 def test_chunks_partition_the_sorted_links(n: list[int], fixed: float, max_links: int) -> None:
     """Chunks cover every link once, in order, none longer than max_links."""
     lengths = np.sort(np.asarray(n, dtype=np.int64))

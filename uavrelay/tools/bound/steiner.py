@@ -77,8 +77,8 @@ def fleet_short(d_base: IntArray, d_tgts: list[IntArray], ks: list[int | None], 
     fleet leaves the rest out, so no plan serves more than that many of the reachable targets
     (k_l not None) together. 0 when some plan may serve them all.
     """
-    reach = [i for i, k in enumerate(ks) if k is not None]
-    kk = {i: int(ks[i]) for i in reach}  # type: ignore[arg-type]
+    kk = {i: int(k) for i, k in enumerate(ks) if k is not None}
+    reach = list(kk)
     pair: dict[tuple[int, int], int] = {}
     for a, b in itertools.combinations(reach, 2):
         pair[a, b] = pair_lower_bound(d_base, [d_tgts[a], d_tgts[b]], [kk[a], kk[b]])
