@@ -74,6 +74,7 @@ class ChainMode:
         self.fleet: set[int] = set()  # the UAVs the plan was made for
         self.reports: list[list[tuple[float, np.ndarray]]] = [[] for _ in scn.targets]
         self.old: dict[int, list[tuple[int, ...]]] = {}  # per target, chains kept until its new one holds
+        self.extra: set[Key] = set()  # routes published beside the plan's (braids): never kept as old
         self.note = ""
         rc = scn.reconfiguration
         self.admission = Admission(rc.admit_ticks, rc.admit_p, scn.to_hop_limits())
@@ -199,7 +200,11 @@ class ChainMode:
                 if new.flow[l] > tol or not planned[l]:  # in place, or the plan leaves it unserved
                     continue
                 mine = [tuple(c) for c in planned[l]]
-                olds = [p.uavs for p in current.paths[l] if set(p.uavs) <= live and p.uavs not in mine]
+                olds = [
+                    p.uavs
+                    for p in current.paths[l]
+                    if set(p.uavs) <= live and p.uavs not in mine and (l, p.uavs) not in self.extra
+                ]
                 for ch in olds:
                     trial = [list(c) for c in planned]
                     trial[l] = [*trial[l], ch]

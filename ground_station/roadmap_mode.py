@@ -36,8 +36,10 @@ import numpy as np
 
 from ground_station.chain_mode import ChainMode
 from ground_station.chains import Box
+from ground_station.model import LossTable, Topology
 from ground_station.planner import Slot, assign
 from ground_station.roadmap import LIFT_M, BatchMap, free_space_range_m, neighbours
+from ground_station.roadmap_braids import table_braids
 from ground_station.roadmap_plan import RoadmapCore
 from ground_station.roadmap_refine import Hop, refine
 from ground_station.roadmap_setup import (
@@ -95,6 +97,8 @@ class RoadmapMode(ChainMode):
         self.core: RoadmapCore | None = None
         self.cache_hit = False
         self._hops: dict[tuple[int, tuple[float, ...]], tuple[np.ndarray, np.ndarray]] = {}
+        self._pos: dict[int, np.ndarray] = {}  # the last tick's UAV positions (ENU m)
+        self.braids: list[list[tuple[int, ...]]] = [[] for _ in scn.targets]
 
     def cached(self) -> bool:
         """True if the roadmap's static losses are in the cache (the warm-up is then a read)."""
@@ -337,6 +341,36 @@ class RoadmapMode(ChainMode):
             f"roadmap: relays {relays}, fewest {list(p.fewest)}, margins {margins} dB, second chains {spare}"
             f", planned {planned}"
         )
+
+    def observe(self, tick: Tick) -> None:
+        """ChainMode's target reports, and the UAVs' positions (for the braids' eligible UAVs)."""
+        super().observe(tick)
+        self._pos = {int(u): np.asarray(st["pos"], dtype=np.float64) for u, st in tick.states.items()}
+
+    def _publish(
+        self, table: LossTable, planned: list[list[tuple[int, ...]]], current: Topology | None
+    ) -> Topology:
+        """The planned and old chains, and each target's braids (``ground_station.roadmap_braids``).
+
+        Braids run through the UAVs within ``slot_hold_m`` of their slots (they fly without link
+        goals there, so a braid never holds a UAV back), at ``roadmap_braid_sigma`` × σ a hop.
+        """
+        chains = self._with_old(planned)
+        rc, hold_m = self.scn.reconfiguration, self.scn.slot_hold_m()
+        prev, self.braids = self.braids, [[] for _ in chains]
+        if rc.roadmap_braids > 0 and hold_m > 0 and self.plan is not None:
+            near = {
+                u for u, s in self.plan.slots.items()
+                if u in self._pos and float(np.linalg.norm(self._pos[u] - np.asarray(s))) <= hold_m
+            }  # fmt: skip
+            sigma = max(self.scn.fading.shadowing_sigma_db, 0.0)
+            margin = rc.roadmap_braid_sigma * sigma
+            n = rc.roadmap_braids
+            self.braids = table_braids(table, near, chains, prev, n, margin, sigma, rc.admit_p)
+        self.extra = {(l, b) for l, bs in enumerate(self.braids) for b in bs}
+        every = [[*c, *b] for c, b in zip(chains, self.braids, strict=True)]
+        self.admission.publish(every)
+        return self._topology(table, every, current)
 
     def _planned(self) -> list[list[tuple[int, ...]]]:
         """The plan's chains per target (primary first; none for an unserved target)."""

@@ -155,8 +155,11 @@ class GroundStation:
         if self.msg is None:
             return set()
         hops: dict[str, tuple[str, str, float]] = {}
+        extra = self.chains.extra if self.chains is not None else set()
         for entry in self.msg.paths:
             l, uavs = int(entry[0]), [int(u) for u in entry[1]]
+            if (l, tuple(uavs)) in extra:
+                continue  # a braid (ground_station.roadmap_braids): its fade is no reason to re-plan
             for a, b, kind in chain_hops(uavs, l):
                 lim = self.limits.of(kind, l)
                 name = link_name(a, b)
