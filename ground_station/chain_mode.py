@@ -74,7 +74,6 @@ class ChainMode:
         self.fleet: set[int] = set()  # the UAVs the plan was made for
         self.reports: list[list[tuple[float, np.ndarray]]] = [[] for _ in scn.targets]
         self.old: dict[int, list[tuple[int, ...]]] = {}  # per target, chains kept until its new one holds
-        self.extra: set[Key] = set()  # routes published beside the plan's (braids): never kept as old
         self.note = ""
         rc = scn.reconfiguration
         self.admission = Admission(rc.admit_ticks, rc.admit_p, scn.to_hop_limits())
@@ -203,7 +202,7 @@ class ChainMode:
                 olds = [
                     p.uavs
                     for p in current.paths[l]
-                    if set(p.uavs) <= live and p.uavs not in mine and (l, p.uavs) not in self.extra
+                    if set(p.uavs) <= live and p.uavs not in mine and (l, p.uavs) not in self.extra()
                 ]
                 for ch in olds:
                     trial = [list(c) for c in planned]
@@ -219,8 +218,17 @@ class ChainMode:
     def _publish(self, table: LossTable, planned: Chains, current: Topology | None) -> Topology:
         """The topology of the planned and old chains (flows with the measured losses); admission told."""
         chains = self._with_old(planned)
-        self.admission.publish(chains)
-        return self._topology(table, chains, current)
+        every = [[*c, *b] for c, b in zip(chains, self._beside(table, chains), strict=True)]
+        self.admission.publish(every)
+        return self._topology(table, every, current)
+
+    def _beside(self, table: LossTable, chains: Chains) -> Chains:
+        """Per target the routes published beside its planned and old chains (none here)."""
+        return [[] for _ in chains]
+
+    def extra(self) -> set[Key]:
+        """The (target, chain) keys published by ``_beside``: never kept as old chains, no fade trigger."""
+        return set()
 
     def _admitted(self, l: int, planned: Chains) -> bool:
         """True if target l's planned chain carries traffic."""

@@ -32,15 +32,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.special import log_ndtr  # log Φ, as planner.service_probability's ndtr
 
 from ground_station.model import LossTable
 from ground_station.roadmap_types import BoolArray, FloatArray
 
 REUSE_COST = 3.0  # −log probability added to a hop the target's routes already use (e^−3 ≈ 0.05)
-BASE = -1  # the base's node in a path's hop list
-
 Path = tuple[int, ...]  # UAV indices base → target (the base and the target implied)
-Hop = tuple[int, int]  # (tx, rx) node pair, the base as BASE; UAV pairs ordered low, high
 
 
 @dataclass(frozen=True)
@@ -63,12 +61,7 @@ class BraidGraph:
 def _cost(margin_db: FloatArray, ok: BoolArray, sigma_db: float) -> FloatArray:
     """−log Φ(margin/σ) where ok, +inf elsewhere (σ = 0: 0 where ok)."""
     out = np.full(margin_db.shape, np.inf)
-    if sigma_db <= 0.0:
-        out[ok] = 0.0
-        return out
-    z = margin_db[ok] / sigma_db
-    phi = 0.5 * np.array([math.erfc(-float(v) / math.sqrt(2.0)) for v in z.ravel()]).reshape(z.shape)
-    out[ok] = -np.log(np.maximum(phi, 1e-300))
+    out[ok] = 0.0 if sigma_db <= 0.0 else -log_ndtr(margin_db[ok] / sigma_db)
     return out
 
 
@@ -193,9 +186,9 @@ def braids(
 
         for q in previous[l] if l < len(previous) else ():
             p = tuple(int(u) for u in q)
-            cost = path_cost(g, p, l) if p else math.inf
-            ok = math.isfinite(cost) and cost <= max_cost and len(set(p)) == len(p)
-            if ok and len(out[l]) < per_target and p not in own and free_end(p[-1]):
+            cost = path_cost(g, p, l)
+            fits = math.isfinite(cost) and cost <= max_cost and len(out[l]) < per_target
+            if fits and p not in own and free_end(p[-1]):
                 take(p)
         while len(out[l]) < per_target:
             ends = [u for u in range(g.m) if free_end(u)]

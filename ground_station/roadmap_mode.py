@@ -36,7 +36,7 @@ import numpy as np
 
 from ground_station.chain_mode import ChainMode
 from ground_station.chains import Box
-from ground_station.model import LossTable, Topology
+from ground_station.model import LossTable
 from ground_station.planner import Slot, assign
 from ground_station.roadmap import LIFT_M, BatchMap, free_space_range_m, neighbours
 from ground_station.roadmap_braids import table_braids
@@ -347,15 +347,12 @@ class RoadmapMode(ChainMode):
         super().observe(tick)
         self._pos = {int(u): np.asarray(st["pos"], dtype=np.float64) for u, st in tick.states.items()}
 
-    def _publish(
-        self, table: LossTable, planned: list[list[tuple[int, ...]]], current: Topology | None
-    ) -> Topology:
-        """The planned and old chains, and each target's braids (``ground_station.roadmap_braids``).
+    def _beside(self, table: LossTable, chains: list[list[tuple[int, ...]]]) -> list[list[tuple[int, ...]]]:
+        """Each target's braids (``ground_station.roadmap_braids``), beside its planned and old chains.
 
         Braids run through the UAVs within ``slot_hold_m`` of their slots (they fly without link
         goals there, so a braid never holds a UAV back), at ``roadmap_braid_sigma`` × σ a hop.
         """
-        chains = self._with_old(planned)
         rc, hold_m = self.scn.reconfiguration, self.scn.slot_hold_m()
         prev, self.braids = self.braids, [[] for _ in chains]
         if rc.roadmap_braids > 0 and hold_m > 0 and self.plan is not None:
@@ -367,10 +364,11 @@ class RoadmapMode(ChainMode):
             margin = rc.roadmap_braid_sigma * sigma
             n = rc.roadmap_braids
             self.braids = table_braids(table, near, chains, prev, n, margin, sigma, rc.admit_p)
-        self.extra = {(l, b) for l, bs in enumerate(self.braids) for b in bs}
-        every = [[*c, *b] for c, b in zip(chains, self.braids, strict=True)]
-        self.admission.publish(every)
-        return self._topology(table, every, current)
+        return self.braids
+
+    def extra(self) -> set[tuple[int, tuple[int, ...]]]:
+        """The braids published last, as (target, chain) keys."""
+        return {(l, b) for l, bs in enumerate(self.braids) for b in bs}
 
     def _planned(self) -> list[list[tuple[int, ...]]]:
         """The plan's chains per target (primary first; none for an unserved target)."""

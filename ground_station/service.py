@@ -155,7 +155,7 @@ class GroundStation:
         if self.msg is None:
             return set()
         hops: dict[str, tuple[str, str, float]] = {}
-        extra = self.chains.extra if self.chains is not None else set()
+        extra = self.chains.extra() if self.chains is not None else set()
         for entry in self.msg.paths:
             l, uavs = int(entry[0]), [int(u) for u in entry[1]]
             if (l, tuple(uavs)) in extra:
