@@ -18,8 +18,8 @@ before break, slots on the bus, resuming after a restart); the plan comes from
   assignment on squared flight time at the speed limits (3)–(4), a primary chain's slot weighted
   ``PRIMARY_WEIGHT`` times a second chain's (a UAV already at a slot costs nothing there, so it
   keeps it unless a shift is faster).
-- **Spares**: UAVs with no relay slot wait where they shorten a chain's growth or a repair
-  (``spare_waits``, ``ground_station.roadmap_spares``), or stand by.
+- **Spares**: UAVs with no relay slot wait where they shorten a chain's growth or turn (a moving
+  target's next chain) or a repair (``spare_waits``, ``ground_station.roadmap_spares``), or stand by.
 - **Repair**: a chain that lost a UAV stays the previous plan's chain (candidates, not UAVs), so the
   planner keeps it when its hops still hold and the lost UAV's candidate goes to a free UAV: one UAV
   flies to fill the gap instead of a new chain being flown from scratch.
@@ -49,7 +49,7 @@ from ground_station.roadmap_setup import (
     scenario_graph,
     static_losses,
 )
-from ground_station.roadmap_spares import extension_point, spare_points
+from ground_station.roadmap_spares import extension_point, future_waits, spare_points
 from ground_station.roadmap_tiers import TieredCore
 from ground_station.roadmap_types import RoadmapPlan, TargetHopSet
 from splat.pathloss import PathLossModel
@@ -248,10 +248,11 @@ class RoadmapMode(ChainMode):
     ) -> np.ndarray:
         """Candidates where up to n spares wait (``ground_station.roadmap_spares``), most useful first.
 
-        First an extension point per moving target whose chain's end will not reach it two
-        look-aheads on; then, if the plan leaves a target unserved (standing by, a spare would fly
-        towards it), points spread over the primary chains' relays (``spare_points``, k-centre). Other
-        spares get no slot: they stand by.
+        First, per moving target whose chain's end will not reach it two look-aheads on, an
+        extension point, or where there is none the new relays of its next chain there
+        (``roadmap_future_waits``); then, if the plan leaves a target unserved (standing by, a spare
+        would fly towards it), points spread over the primary chains' relays (``spare_points``,
+        k-centre). Other spares get no slot: they stand by.
         """
         core = self.core
         assert core is not None
@@ -271,6 +272,10 @@ class RoadmapMode(ChainMode):
             )  # fmt: skip
             if x is not None:
                 waits.append(x)
+            elif self.scn.reconfiguration.roadmap_future_waits:
+                nxt = core.future_chain(plan, l, TargetHopSet(far_idx, far_margin))
+                if nxt is not None:
+                    waits += future_waits(core.points, nxt, cs[0], taken, core.sep_m, n - len(waits))
         if len(waits) < n and any(not cs for cs in plan.chains):
             primary = np.asarray([c for cs in plan.chains if cs for c in cs[0]], dtype=np.int64)
             more = spare_points(

@@ -345,6 +345,26 @@ class RoadmapCore:
 
         return others
 
+    def future_chain(self, plan: RoadmapPlan, l: int, tgt: TargetHopSet) -> Nodes | None:
+        """Target l's chain for a hop set it will have (where it is going), beside the plan's chains.
+
+        The chain the rule (2.) would pick for that hop set with the plan's relays in place (its own
+        chain's prefix kept, shared relays allowed, new relays ``sep_m`` apart from placed ones), with no
+        UAV budget: the moving target's next chain, whose new relays spares can wait at. None if
+        the target has no chain in the plan or none reaches that hop set.
+        """
+        if l >= len(plan.chains) or not plan.chains[l]:
+            return None
+        k = self._fewest(tgt)
+        if k is None:
+            return None
+        st = _State(np.zeros(self.graph.n, dtype=bool), self.graph.n)
+        for cs in plan.chains:
+            for ch in cs:
+                self._place(st, ch)
+        got = self._chain(st, tgt, k, plan.chains[l][0], True)
+        return None if got is None else got[0]
+
     def _fewest(self, tgt: TargetHopSet) -> int | None:
         """k_l: the fewest relays of a chain to the target on the whole graph (None: none)."""
         if tgt.idx.size == 0:

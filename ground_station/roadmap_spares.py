@@ -9,15 +9,19 @@ spares lattice candidates spread over the primary chains' relays (``spare_points
 k-centre, the farthest relay's nearest spare as near as can be): one spare waits at the relays'
 centre, more split them. While every target is planned, spares stand by in the weakest chain.
 
-A moving target's chain grows when the target leaves its end relay's reach; the new relay then comes
-from wherever a spare is, and the chain's UAVs shift towards it. So first, for each moving target
-whose chain's end will not reach it two look-aheads on, a spare waits at an extension point: a
-candidate with a hop from the chain's end and a hop to the target there (``extension_point``). When
-the chain grows, the chain through that point has one new relay, and the spare is at it.
+A moving target's chain grows or turns when the target leaves its end relay's reach; its new relays
+then come from wherever spares are, and the chain's UAVs shift towards them. So first, for each
+moving target whose chain's end will not reach it two look-aheads on, a spare waits at an extension
+point: a candidate with a hop from the chain's end and a hop to the target there
+(``extension_point``); where there is none, spares wait at the new relays of the chain the target
+will need there (``future_waits``, on ``RoadmapCore.future_chain``), the farthest from its chain
+now first.
 Pure: points in, indices out.
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,6 +57,36 @@ def extension_point(
         if _apart(tk, pts[idx[j]], sep_m):
             return int(idx[j])
     return None
+
+
+def future_waits(
+    candidates: FloatArray,
+    future: Sequence[int],
+    chain: Sequence[int],
+    taken: FloatArray,
+    sep_m: float,
+    n: int,
+) -> list[int]:
+    """Up to n of a moving target's next chain's new relays for spares to wait at (candidate indices).
+
+    future: the chain it will need (``RoadmapCore.future_chain``); chain: its chain now. The relays
+    of `future` not in `chain`, at least `sep_m` from every taken point (k, 3; ENU m) and from each
+    other, farthest from the chain's relays first: the UAVs of the chain now fill the nearer ones by a
+    short shift when the chain changes, a spare already at a far one spares the longest flight.
+    """
+    pts = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
+    new = [int(c) for c in future if c not in set(chain)]
+    here = pts[np.asarray(list(chain), dtype=np.int64)].reshape(-1, 3)
+    far = [float(np.min(np.linalg.norm(here - pts[c], axis=1))) if len(here) else 0.0 for c in new]
+    tk = np.asarray(taken, dtype=np.float64).reshape(-1, 3)
+    out: list[int] = []
+    for j in sorted(range(len(new)), key=lambda j: -far[j]):
+        if len(out) >= n:
+            break
+        if _apart(tk, pts[new[j]], sep_m):
+            out.append(new[j])
+            tk = np.vstack([tk, pts[new[j]][None, :]])
+    return out
 
 
 def spare_points(

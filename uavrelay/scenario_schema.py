@@ -173,6 +173,7 @@ class ReconfigurationSpec:
     roadmap_redundancy: bool = True  # "roadmap": UAVs left over fly second, disjoint chains
     roadmap_refine: bool = True  # "roadmap": new slots moved off the lattice to widen their hops' margins
     roadmap_spare_slots: bool = True  # "roadmap": with a target unplanned, spares wait near the relays
+    roadmap_future_waits: bool = True  # "roadmap": no extension point: spares wait on the next chain
     roadmap_near_chains: bool = True  # "roadmap": a re-planned chain runs near its previous relays
     roadmap_braids: int = checked(2, ge=0)  # "roadmap": most braids (routes via UAVs at slots) a target
     roadmap_braid_sigma: float = checked(1.0, ge=0.0)  # "roadmap": a braid's hops hold this many σ
