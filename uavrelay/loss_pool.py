@@ -42,8 +42,12 @@ class PoolClosedError(RuntimeError):
     """The pool was closed while a map was under way (a shell stopping): its batches were cancelled."""
 
 
-def _init(model: PathLossModel) -> None:
-    """Worker initializer: keep the model; die with the shell; its Ctrl-C is the shell's business."""
+def _init(model: PathLossModel, shell_pid: int | None = None) -> None:
+    """Worker initializer: keep the model; die with the shell; its Ctrl-C is the shell's business.
+
+    `shell_pid`: the process that forked the worker; a shell that died before the death signal was
+    armed (killed while its workers start) has left the worker an orphan, which then exits at once.
+    """
     global _MODEL
     _MODEL = model
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -51,6 +55,8 @@ def _init(model: PathLossModel) -> None:
     # Linux: SIGKILL when the shell dies, however it dies (else a worker waits on its queue for ever)
     with contextlib.suppress(OSError, AttributeError):  # not Linux: no prctl
         ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if shell_pid is not None and os.getppid() != shell_pid:
+        os._exit(0)
 
 
 def _losses(batch: Batch) -> FloatArray:
@@ -105,7 +111,7 @@ class LossPool:
             self.workers,
             mp_context=multiprocessing.get_context(method),
             initializer=_init,
-            initargs=(self.model,),
+            initargs=(self.model, os.getpid()),
         )
         for fut in [self._ex.submit(_ready) for _ in range(self.workers)]:
             fut.result()
