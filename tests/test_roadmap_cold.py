@@ -122,3 +122,17 @@ def test_the_workers_die_with_a_killed_shell() -> None:
     while any(Path(f"/proc/{w}").exists() for w in workers) and time.monotonic() < deadline:
         time.sleep(0.05)
     assert not any(Path(f"/proc/{w}").exists() for w in workers), "a worker outlived its shell"
+
+
+@pytest.mark.parametrize("orphan", [True, False])
+def test_a_worker_whose_shell_is_gone_before_its_initializer_exits(orphan: bool) -> None:
+    """The initializer of a worker whose parent is no longer the shell that forked it exits at once."""
+    code = (
+        "import os\n"
+        "from uavrelay.loss_pool import _init\n"
+        f"_init(None, {'-1' if orphan else 'os.getppid()'})\n"
+        "print('alive', flush=True)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=60)
+    assert out.returncode == 0, out.stderr
+    assert ("alive" in out.stdout) is not orphan
