@@ -75,9 +75,10 @@ def future_waits(
     short shift when the chain changes, a spare already at a far one spares the longest flight.
     """
     pts = np.asarray(candidates, dtype=np.float64).reshape(-1, 3)
-    new = [int(c) for c in future if c not in set(chain)]
-    here = pts[np.asarray(list(chain), dtype=np.int64)].reshape(-1, 3)
-    far = [float(np.min(np.linalg.norm(here - pts[c], axis=1))) if len(here) else 0.0 for c in new]
+    mine = set(chain)  # a chain in the plan: at least one relay
+    new = [int(c) for c in future if c not in mine]
+    here = pts[np.asarray(list(chain), dtype=np.int64)]
+    far = [float(np.min(np.linalg.norm(here - pts[c], axis=1))) for c in new]
     tk = np.asarray(taken, dtype=np.float64).reshape(-1, 3)
     out: list[int] = []
     for j in sorted(range(len(new)), key=lambda j: -far[j]):
