@@ -39,11 +39,12 @@ For every scenario, `uavrelay bound` puts candidate relay points on a lattice ov
 computes the ITM losses among them once (cached), keeps the hops that hold at a margin of 2σ both ways
 below their limit (σ the scenario's shadowing), and counts the fewest relays k_l per target (the
 worst over its track for a moving target, sampled every 60 s) and the fewest for all targets
-together (a node-weighted Steiner tree). A target is servable when k_l ≤ the fleet after its
+together (a node-weighted Steiner tree, exact by Dreyfus–Wagner's dynamic programme for up to 8
+targets needing relays, at every sampled time). A target is servable when k_l ≤ the fleet after its
 scheduled losses. "Fleet short" is how many of the reachable targets that fleet must leave unserved
-at once at some time of the track: no set of more targets has a 3-terminal tree bound within it
-(max k_l, and every pair's exact tree with the base), so no plan serves them all; the planner's rule
-then decides which ([planner.md](planner.md), "Priority"). See
+at once at some time of the track: no set of more targets has a tree within it (each set's exact
+tree; beyond 8 targets a 3-terminal bound), so no plan serves them all; the planner's rule then
+decides which ([planner.md](planner.md), "Priority"). See
 [planner.md](planner.md#the-placement-bound). Servable targets of the corpus:
 **{servable} of {total} ({share:.0f} %)** at lattice step {step:g} m.
 

@@ -5,7 +5,8 @@ the scenario's end; its k_l is the worst (largest) of those. It is servable when
 its scheduled losses (every UAV that ever flies, less those lost). The tree bound for all targets is
 taken at each of those times with every target where it is then; the figure is the worst time's.
 ``fleet_short.must_drop`` is the most reachable targets the fleet after its losses must leave
-unserved at one of those times (``steiner.fleet_short``: proven by the 3-terminal bounds).
+unserved at one of those times (``steiner.fleet_short``: exact from every target set's tree by
+Dreyfus–Wagner for up to 8 targets needing relays, else proven by the 3-terminal bounds).
 """
 
 from __future__ import annotations
@@ -29,7 +30,7 @@ from ground_station.roadmap_setup import roadmap_spec, scenario_graph, static_lo
 from uavrelay.loss_pool import LossPool
 from uavrelay.runtime import World, build_world
 from uavrelay.scenario import Scenario
-from uavrelay.tools.bound.steiner import TargetHops, TreeBound, fleet_short, tree_bound
+from uavrelay.tools.bound.steiner import TargetHops, TreeBound, exact_sets, fleet_short, tree_bound
 
 
 @dataclass(frozen=True)
@@ -139,8 +140,9 @@ def scenario_bound(scn: Scenario, opts: BoundOptions) -> dict[str, Any]:
         ths = [per_time[ti][li][0] for li in range(len(scn.targets))]
         ks_t = [fewest_relays(d_base, th.idx, th.direct) for th in ths]
         d_tgts = [hop_distances(graph.adj, th.idx) for th in ths]
-        trees.append(tree_bound(graph, d_base, ths, ks_t, d_tgts))
-        short.append(fleet_short(d_base, d_tgts, ks_t, fleet))
+        sets = exact_sets(graph, d_base, ths, ks_t, d_tgts)
+        trees.append(tree_bound(graph, d_base, ths, ks_t, d_tgts, sets))
+        short.append(fleet_short(d_base, d_tgts, ks_t, fleet, sets))
     worst_tree = max(trees, key=lambda tb: (tb.lower is None, tb.lower or 0, tb.upper or 0))
     return {
         "scenario": scn.name,

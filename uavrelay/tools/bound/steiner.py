@@ -26,6 +26,7 @@ from numpy.typing import NDArray
 from scipy.optimize import Bounds, LinearConstraint, milp
 
 from ground_station.roadmap import UNREACHED, HopGraph, hop_distances
+from uavrelay.tools.bound.dreyfus import MAX_GROUPS, subset_trees
 
 IntArray = NDArray[np.int64]
 
@@ -69,16 +70,52 @@ def pair_lower_bound(d_base: IntArray, d_tgts: list[IntArray], ks: list[int]) ->
     return best
 
 
-def fleet_short(d_base: IntArray, d_tgts: list[IntArray], ks: list[int | None], fleet: int) -> int:
+def exact_sets(
+    graph: HopGraph, d_base: IntArray, targets: list[TargetHops], ks: list[int | None], d_tgts: list[IntArray]
+) -> dict[frozenset[int], int] | None:
+    """Exact fewest relays for every set of reachable targets together (``dreyfus.subset_trees``).
+
+    Keys: sets of target indices with k_l not None (the empty set included, 0 relays); targets the
+    base reaches directly add none. None when the targets needing relays exceed the programme's
+    ``MAX_GROUPS``.
+    """
+    reach = [i for i, k in enumerate(ks) if k is not None]
+    need = [i for i in reach if not targets[i].direct and ks[i]]
+    if len(need) + 1 > MAX_GROUPS:
+        return None
+    cap = sum(int(ks[i] or 0) for i in need)  # the chains side by side: a feasible tree for any set
+    trees = subset_trees(graph.adj, graph.base_idx, d_base, [d_tgts[i] for i in need], cap) if need else {}
+    out: dict[frozenset[int], int] = {}
+    for size in range(len(reach) + 1):
+        for sub in itertools.combinations(reach, size):
+            mask = sum(1 << b for b, i in enumerate(need) if i in sub)
+            relays = trees[mask] if mask else 0
+            if relays is None:  # cannot happen: cap is feasible for every set
+                raise AssertionError(f"no tree within {cap} relays for targets {sub}")
+            out[frozenset(sub)] = relays
+    return out
+
+
+def fleet_short(
+    d_base: IntArray,
+    d_tgts: list[IntArray],
+    ks: list[int | None],
+    fleet: int,
+    sets: dict[frozenset[int], int] | None = None,
+) -> int:
     """Fewest reachable targets a fleet of `fleet` relays must leave unserved at once (a proven figure).
 
-    A set of targets needs at least the 3-terminal bound of ``pair_lower_bound`` over its members
-    (max k_l, and each pair's exact {base, l, l'} tree); the largest set whose bound is within the
-    fleet leaves the rest out, so no plan serves more than that many of the reachable targets
-    (k_l not None) together. 0 when some plan may serve them all.
+    With `sets` (``exact_sets``: each set's exact tree) the figure is exact: the largest set whose
+    tree fits the fleet. Without, a set needs at least the 3-terminal bound of ``pair_lower_bound``
+    over its members (max k_l, and each pair's exact {base, l, l'} tree); the largest set whose
+    bound is within the fleet leaves the rest out, so no plan serves more than that many of the
+    reachable targets (k_l not None) together. 0 when some plan may serve them all.
     """
     kk = {i: int(k) for i, k in enumerate(ks) if k is not None}
     reach = list(kk)
+    if sets is not None:
+        fits = [len(sub) for sub, relays in sets.items() if relays <= fleet and sub <= set(reach)]
+        return len(reach) - max(fits, default=0)
     pair: dict[tuple[int, int], int] = {}
     for a, b in itertools.combinations(reach, 2):
         pair[a, b] = pair_lower_bound(d_base, [d_tgts[a], d_tgts[b]], [kk[a], kk[b]])
@@ -232,16 +269,24 @@ def tree_bound(
     targets: list[TargetHops],
     ks: list[int | None],
     d_tgts: list[IntArray] | None = None,
+    sets: dict[frozenset[int], int] | None = None,
 ) -> TreeBound:
-    """Bounds on the relays a tree serving every target needs (MILP where within its budget).
+    """Bounds on the relays a tree serving every target needs: exact by Dreyfus–Wagner for a few
+    targets, else the 3-terminal bound, the heuristic tree and the MILP where within its budget.
 
-    `d_tgts`: the targets' relay counts (``hop_distances`` from each hop set), if already computed.
+    `d_tgts`: the targets' relay counts (``hop_distances`` from each hop set), if already computed;
+    `sets`: ``exact_sets``' figures, if already computed.
     """
     if any(k is None for k in ks):
         return TreeBound(None, None, "some target unreachable")
     kk = [int(k) for k in ks if k is not None]
     if d_tgts is None:
         d_tgts = [hop_distances(graph.adj, t.idx) for t in targets]
+    if sets is None:
+        sets = exact_sets(graph, d_base, targets, ks, d_tgts)
+    if sets is not None:
+        best = sets[frozenset(range(len(targets)))]
+        return TreeBound(best, best, "exact (Dreyfus–Wagner)")
     lower = pair_lower_bound(d_base, d_tgts, kk)
     relays = heuristic_tree(graph, targets)
     upper = sum(kk) if relays is None else min(len(relays), sum(kk))
