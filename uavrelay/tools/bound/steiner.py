@@ -1,7 +1,9 @@
 """Fewest relays for all targets together: a node-weighted Steiner tree on the hop graph (DESIGN.md §11).
 
 Terminals are the base and the targets; relays are candidates (weight 1), a target is a leaf (it does
-not relay). Three figures:
+not relay). For up to ``dreyfus.MAX_GROUPS`` − 1 targets needing relays, ``exact_sets`` gives every
+set of targets its exact tree (Dreyfus–Wagner, ``uavrelay.tools.bound.dreyfus``), and with it the
+exact tree and the exact fleet-short figure. Beyond, three figures:
 
 - a proven lower bound without a solver: the exact 3-terminal tree {base, l, l'} for every pair of
   targets (a star: min over a centre v of D_0(v) + D_l(v) + D_l'(v) − 2, or k_l + k_l' through the
