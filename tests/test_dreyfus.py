@@ -16,13 +16,21 @@ from uavrelay.tools.bound.dreyfus import MAX_GROUPS, subset_trees
 from uavrelay.tools.bound.steiner import TargetHops, exact_sets, fleet_short, steiner_milp, tree_bound
 
 
-@settings(max_examples=80, deadline=None)
-@given(st.integers(0, 10_000), st.integers(4, 9), st.floats(0.1, 0.6), st.integers(1, 4))
-def test_every_set_of_targets_gets_the_brute_force_tree(seed: int, n: int, p: float, n_t: int) -> None:
+def _random(
+    seed: int, n: int, p: float, n_t: int
+) -> tuple[HopGraph, list[TargetHops], np.ndarray, list[int | None], list[np.ndarray]]:
+    """``test_roadmap.random_graph`` with its base distances, k_l and the targets' distances."""
     g, targets = random_graph(seed, n, p, n_t)
     d_base = hop_distances(g.adj, g.base_idx)
     ks = [fewest_relays(d_base, t.idx, t.direct) for t in targets]
-    sets = exact_sets(g, d_base, targets, ks, [hop_distances(g.adj, t.idx) for t in targets])
+    return g, targets, d_base, ks, [hop_distances(g.adj, t.idx) for t in targets]
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.integers(0, 10_000), st.integers(4, 9), st.floats(0.1, 0.6), st.integers(1, 4))
+def test_every_set_of_targets_gets_the_brute_force_tree(seed: int, n: int, p: float, n_t: int) -> None:
+    g, targets, d_base, ks, d_t = _random(seed, n, p, n_t)
+    sets = exact_sets(g, d_base, targets, ks, d_t)
     assert sets is not None
     reach = [i for i, k in enumerate(ks) if k is not None]
     every = {frozenset(s) for r in range(len(reach) + 1) for s in itertools.combinations(reach, r)}
@@ -37,13 +45,10 @@ def test_every_set_of_targets_gets_the_brute_force_tree(seed: int, n: int, p: fl
 @given(st.integers(0, 10_000), st.integers(5, 10), st.floats(0.2, 0.5), st.integers(2, 3))
 def test_the_whole_set_equals_the_flow_milp(seed: int, n: int, p: float, n_t: int) -> None:
     """Two exact methods agree: the MILP on its corridors and the dynamic programme."""
-    g, targets = random_graph(seed, n, p, n_t)
-    d_base = hop_distances(g.adj, g.base_idx)
-    ks = [fewest_relays(d_base, t.idx, t.direct) for t in targets]
+    g, targets, d_base, ks, d_t = _random(seed, n, p, n_t)
     if any(k is None for k in ks):
         return
     kk = [int(k) for k in ks if k is not None]
-    d_t = [hop_distances(g.adj, t.idx) for t in targets]
     out = steiner_milp(g, d_base, targets, d_t, sum(kk), max(kk))
     tb = tree_bound(g, d_base, targets, ks, d_t)
     assert out is not None and out[3]
@@ -53,11 +58,9 @@ def test_the_whole_set_equals_the_flow_milp(seed: int, n: int, p: float, n_t: in
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 10_000), st.integers(4, 8), st.floats(0.2, 0.6), st.integers(1, 3), st.integers(0, 6))
 def test_exact_fleet_short_is_the_brute_force_drop(seed: int, n: int, p: float, n_t: int, fleet: int) -> None:
-    """With every set's tree, the targets a fleet must leave out are exactly the brute force's."""
-    g, targets = random_graph(seed, n, p, n_t)
-    d_base = hop_distances(g.adj, g.base_idx)
-    ks = [fewest_relays(d_base, t.idx, t.direct) for t in targets]
-    d_t = [hop_distances(g.adj, t.idx) for t in targets]
+    """With every set's tree, the targets a fleet must leave out are exactly the brute force's; the
+    3-terminal figure (no sets) never claims more drops than that."""
+    g, targets, d_base, ks, d_t = _random(seed, n, p, n_t)
     reach = [i for i, k in enumerate(ks) if k is not None]
     fits = [
         len(sub)
@@ -68,7 +71,7 @@ def test_exact_fleet_short_is_the_brute_force_drop(seed: int, n: int, p: float, 
     sets = exact_sets(g, d_base, targets, ks, d_t)
     exact = fleet_short(d_base, d_t, ks, fleet, sets)
     assert exact == len(reach) - max(fits)
-    assert fleet_short(d_base, d_t, ks, fleet) <= exact  # the 3-terminal figure is never above it
+    assert 0 <= fleet_short(d_base, d_t, ks, fleet) <= exact
 
 
 def test_the_base_joins_two_branches_at_no_relay() -> None:

@@ -118,28 +118,6 @@ def test_tree_between_max_and_sum_and_exact(seed: int, n: int, p: float, n_t: in
     assert relays is not None and len(relays) >= best
 
 
-@settings(max_examples=40, deadline=None)
-@given(st.integers(0, 10_000), st.integers(4, 8), st.floats(0.2, 0.6), st.integers(1, 3), st.integers(0, 6))
-def test_fleet_short_never_claims_more_drops_than_the_fleet_must_make(
-    seed: int, n: int, p: float, n_t: int, fleet: int
-) -> None:
-    """Brute force: the largest target set whose fewest-relay tree fits the fleet leaves out at least
-    as many reachable targets as fleet_short says must be left out."""
-    g, targets = random_graph(seed, n, p, n_t)
-    d_base = hop_distances(g.adj, g.base_idx)
-    ks = [fewest_relays(d_base, t.idx, t.direct) for t in targets]
-    d_t = [hop_distances(g.adj, t.idx) for t in targets]
-    reach = [i for i, k in enumerate(ks) if k is not None]
-    fits = [
-        len(sub)
-        for size in range(len(reach) + 1)
-        for sub in itertools.combinations(reach, size)
-        if size == 0 or (brute_tree(g, [targets[i] for i in sub]) or 0) <= fleet
-    ]
-    must = fleet_short(d_base, d_t, ks, fleet)
-    assert 0 <= must <= len(reach) - max(fits)
-
-
 def test_fleet_short_two_targets_on_opposite_sides() -> None:
     """Base in the middle of a line a–b–base–c–d (targets past a and d): 4 relays for both, 2 for one."""
     adj = sp.csr_matrix((np.ones(4), ([0, 1, 2, 3], [1, 0, 3, 2])), shape=(4, 4))  # a–b (0–1), c–d (2–3)
