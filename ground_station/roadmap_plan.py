@@ -18,7 +18,8 @@ The rule (``RoadmapCore.plan``):
    keep min(widest, NEAR_FLOOR_DB) (``near``: when a moving target's chain is re-routed, the UAVs in
    place fly least). New relays keep ``sep_m`` from every placed one (two UAVs never share a point).
 3. **Redundancy**: UAVs left over give targets a second chain disjoint from every other relay (of at
-   most k_l + 1 relays): first the targets that had one, then the weakest (smallest margin) first.
+   most k_l + 1 relays): first the targets that had one, then the most primary relays protected
+   per UAV of the second chain, then the cheapest, then the weakest (smallest margin) first.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ from ground_station.roadmap_types import (
     TargetHopSet,
     _Option,
     _State,
+    old_chain,
+    others_near,
 )
 
 TOP_OPTIONS = 3  # chain options searched in full per target (the best by new relays, reuse, prefix margin)
@@ -274,7 +277,7 @@ class RoadmapCore:
                     orders.append(o)
                     tried.append(self._primaries(o, hops, fewest, budget, previous, mine, share))
 
-            had = {l for l in range(n_t) if _old(previous, l, 0)}
+            had = {l for l in range(n_t) if old_chain(previous, l, 0)}
 
             def key(i: int) -> tuple[int, int, int, bool, int]:
                 served = [l for l, cs in enumerate(tried[i][1]) if cs]
@@ -284,26 +287,55 @@ class RoadmapCore:
             best = tried[min(range(len(tried)), key=key)]
         st, chains, margins, order = best
         if redundancy:
-            others = self._others(mine)
-            # targets that had a second chain keep it first (stability), then the weakest first
-            for l in sorted(
-                (l for l in order if chains[l]), key=lambda l: (not _old(previous, l, 1), margins[l][0], l)
-            ):
-                k = fewest[l]
-                assert k is not None
-                got = None
-                if st.left > 0:
-                    got = self._chain(st, hops[l], k, _old(previous, l, 1), False, others(l))
-                if got is not None:
-                    self._place(st, got[0])
-                    chains[l].append(got[0])
-                    margins[l].append(got[1])
+            self._seconds(st, hops, fewest, chains, margins, order, previous, others_near(mine))
         return RoadmapPlan(
             tuple(tuple(c) for c in chains),
             tuple(tuple(m) for m in margins),
             tuple(fewest),
             tuple(order),
         )
+
+    def _seconds(
+        self,
+        st: _State,
+        hops: Sequence[TargetHopSet],
+        fewest: list[int | None],
+        chains: list[list[Nodes]],
+        margins: list[list[float]],
+        order: tuple[int, ...],
+        previous: RoadmapPlan | None,
+        others: Callable[[int], BoolArray | None],
+    ) -> None:
+        """Rule 3: second chains from the UAVs left, placed into `chains` and `margins` in turn.
+
+        Order: targets that had a second chain first (stability), then those whose second chain
+        protects the most primary relays per UAV it takes (len(primary) / len(second), each chain
+        sized alone with the UAVs left), then the cheapest, then the weakest: so a few spares cover
+        as many relays, and targets, as they can rather than one long chain's.
+        """
+        size: dict[int, int] = {}
+        for l in order:
+            if chains[l] and st.left > 0:
+                k = fewest[l]
+                assert k is not None
+                alone = self._chain(st, hops[l], k, old_chain(previous, l, 1), False, others(l))
+                if alone is not None:
+                    size[l] = len(alone[0])
+
+        def key(l: int) -> tuple[bool, float, int, float, int]:
+            n = size[l]
+            return (not old_chain(previous, l, 1), -len(chains[l][0]) / n, n, margins[l][0], l)
+
+        for l in sorted(size, key=key):
+            k = fewest[l]
+            assert k is not None
+            got = None
+            if st.left > 0:
+                got = self._chain(st, hops[l], k, old_chain(previous, l, 1), False, others(l))
+            if got is not None:
+                self._place(st, got[0])
+                chains[l].append(got[0])
+                margins[l].append(got[1])
 
     def _primaries(
         self,
@@ -319,31 +351,17 @@ class RoadmapCore:
         st = _State(np.zeros(self.graph.n, dtype=bool), budget)
         chains: list[list[Nodes]] = [[] for _ in hops]
         margins: list[list[float]] = [[] for _ in hops]
-        others = self._others(mine)
+        others = others_near(mine)
         for l in order:
             k = fewest[l]
             if k is None:
                 continue
-            got = self._chain(st, hops[l], k, _old(previous, l, 0), share, others(l))
+            got = self._chain(st, hops[l], k, old_chain(previous, l, 0), share, others(l))
             if got is not None:
                 self._place(st, got[0])
                 chains[l].append(got[0])
                 margins[l].append(got[1])
         return st, chains, margins, order
-
-    @staticmethod
-    def _others(mine: list[BoolArray | None]) -> Callable[[int], BoolArray | None]:
-        """Per target, the candidates near other targets' previous chains (and not near its own)."""
-
-        def others(l: int) -> BoolArray | None:
-            near = [m for j, m in enumerate(mine) if j != l and m is not None]
-            if not near:
-                return None
-            out: BoolArray = np.logical_or.reduce(near)
-            own = mine[l]
-            return out & ~own if own is not None else out
-
-        return others
 
     def future_chain(self, plan: RoadmapPlan, l: int, tgt: TargetHopSet) -> Nodes | None:
         """Target l's chain for a hop set it will have (where it is going), beside the plan's chains.
@@ -372,10 +390,3 @@ class RoadmapCore:
         d = self.d_base[tgt.idx]
         d = d[d != UNREACHED]
         return int(d.min()) if d.size else None
-
-
-def _old(previous: RoadmapPlan | None, l: int, i: int) -> Nodes:
-    """Target l's i-th chain in the previous plan (() if none)."""
-    if previous is None or l >= len(previous.chains) or len(previous.chains[l]) <= i:
-        return ()
-    return previous.chains[l][i]

@@ -1,10 +1,12 @@
 """The roadmap planner's data (design.md §11): target hop sets, plans, a plan under construction.
 
-Shared by ``ground_station.roadmap_plan`` (the core), ``roadmap_tiers`` and ``roadmap_mode``.
+Shared by ``ground_station.roadmap_plan`` (the core), ``roadmap_tiers`` and ``roadmap_mode``, with the
+previous plan's chains (``old_chain``) and the candidates near other targets' (``others_near``).
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -69,3 +71,24 @@ class _Option:
     new: int
     reuse: int
     margin_db: float
+
+
+def old_chain(previous: RoadmapPlan | None, l: int, i: int) -> Nodes:
+    """Target l's i-th chain in the previous plan (() if none)."""
+    if previous is None or l >= len(previous.chains) or len(previous.chains[l]) <= i:
+        return ()
+    return previous.chains[l][i]
+
+
+def others_near(mine: list[BoolArray | None]) -> Callable[[int], BoolArray | None]:
+    """Per target, the candidates near other targets' previous chains (and not near its own)."""
+
+    def others(l: int) -> BoolArray | None:
+        near = [m for j, m in enumerate(mine) if j != l and m is not None]
+        if not near:
+            return None
+        out: BoolArray = np.logical_or.reduce(near)
+        own = mine[l]
+        return out & ~own if own is not None else out
+
+    return others

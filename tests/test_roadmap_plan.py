@@ -244,3 +244,25 @@ def test_an_equal_count_keeps_the_previous_targets_then_the_fewest_relays() -> N
     only_c = RoadmapPlan(((), (), ((6, 7, 8, 9),)), ((), (), (2.0,)), (1, 3, 4), (2, 1, 0))
     held = core.plan([a, b, c], budget=5, previous=only_c, redundancy=False)
     assert held.chains == (((0,),), (), ((6, 7, 8, 9),))
+
+
+def test_second_chains_go_where_they_protect_most_primary_relays_per_uav() -> None:
+    """Two UAVs left: target B's second chain (2 UAVs back up its 2 relays) is taken before target A's
+    (2 UAVs for its 1 relay), though A's chain is the weaker; with four left both get one."""
+    # A: primary a0; second a1 – a2.  B: primary b0 – b1; second b2 – b3.  Candidates 1 km apart.
+    pts = np.array([[1000.0 * i, 0.0, 500.0] for i in range(7)])
+    a0, a1, a2, b0, b1, b2, b3 = range(7)
+    edges = [(a1, a2, 3.0), (b0, b1, 3.0), (b2, b3, 3.0)]
+    rows = [u for u, v, _ in edges] + [v for u, v, _ in edges]
+    cols = [v for u, v, _ in edges] + [u for u, v, _ in edges]
+    vals = [m + 1.0 for *_, m in edges] * 2
+    adj = sp.csr_matrix((vals, (rows, cols)), shape=(7, 7))
+    base = np.array([a0, a1, b0, b2], dtype=np.int64)
+    graph = HopGraph(7, 0.0, adj, base, np.array([0.2, 3.0, 3.0, 3.0]))
+    core = RoadmapCore(graph, pts, 100.0)
+    tgt_a = TargetHopSet(np.array([a0, a2], dtype=np.int64), np.array([0.2, 3.0]))
+    tgt_b = TargetHopSet(np.array([b1, b3], dtype=np.int64), np.array([3.0, 3.0]))
+    plan = core.plan([tgt_a, tgt_b], budget=5)
+    assert plan.chains == (((a0,),), ((b0, b1), (b2, b3)))
+    both = core.plan([tgt_a, tgt_b], budget=7)
+    assert both.chains == (((a0,), (a1, a2)), ((b0, b1), (b2, b3)))
