@@ -71,7 +71,7 @@ def brute_fewest(core: RoadmapCore, tgt: TargetHopSet, k_max: int) -> int | None
     """Fewest relays by breadth-first expansion of explicit paths (small graphs only)."""
     adj = core.graph.adj
     ends = set(tgt.idx.tolist())
-    layer = {(int(v),) for v in core.graph.base_idx}
+    layer: set[tuple[int, ...]] = {(int(v),) for v in core.graph.base_idx}
     for k in range(1, k_max + 1):
         if any(p[-1] in ends for p in layer):
             return k
