@@ -32,6 +32,7 @@ from scipy.spatial import cKDTree
 
 from ground_station.roadmap import UNREACHED, HopGraph, neighbours
 from ground_station.roadmap_layers import layered, layered_near, near_cost, towards
+from ground_station.roadmap_pairs import paired
 from ground_station.roadmap_types import (
     BoolArray,
     Counts,
@@ -276,6 +277,9 @@ class RoadmapCore:
                 if o not in orders:
                     orders.append(o)
                     tried.append(self._primaries(o, hops, fewest, budget, previous, mine, share))
+            for p in paired(self, tried[0], hops, fewest, budget, previous, mine, share)[:1]:
+                orders.append(p[3])
+                tried.append(p)
 
             had = {l for l in range(n_t) if old_chain(previous, l, 0)}
 

@@ -9,7 +9,9 @@ import pytest
 import scipy.sparse as sp
 
 from ground_station.roadmap import HopGraph, widest_chain
+from ground_station.roadmap_pairs import PAIRS, TRIES, pair_chains
 from ground_station.roadmap_plan import RoadmapCore, RoadmapPlan, TargetHopSet
+from ground_station.roadmap_types import _State
 
 
 def grid_graph(nx: int, ny: int, seed: int, keep: float = 0.9) -> tuple[HopGraph, np.ndarray]:
@@ -177,9 +179,11 @@ def test_the_planner_calls_grow_linearly_with_targets_and_not_with_the_fleet(n_t
         calls.append((core.counts.bfs - base_bfs, core.counts.bottleneck))
     for bfs, bottleneck in calls:
         # per target: one search for its chain in each of at most 3 priority orders and one for its second
-        # chain; a few bottleneck searches each
-        assert bfs <= 4 * n_targets
-        assert bottleneck <= 4 * 3 * n_targets
+        # chain; a few bottleneck searches each. Rule 1b (a target left unserved) adds, per partner tried,
+        # the other chains again and its own searches: 3 + 3 per branch point tried
+        pair = PAIRS * (2 * n_targets + 3 + 3 * TRIES)
+        assert bfs <= 4 * n_targets + pair
+        assert bottleneck <= 4 * 3 * n_targets + PAIRS * (3 * n_targets + 2 * TRIES)
 
 
 def test_an_empty_target_hop_set_is_unserved() -> None:
@@ -214,6 +218,34 @@ def test_a_short_fleet_tries_the_costliest_target_first_when_that_serves_more() 
     assert plan.chains[0] and plan.chains[1]
     assert plan.chains[1][0] == (0, 2, 3, 4) and plan.chains[0][0] == (0, 2)
     assert len(plan.relays) == 4
+
+
+def test_two_targets_share_a_tree_where_their_own_fewest_chains_do_not_fit() -> None:
+    # A's widest 2-relay chain is base → 1 → 2, B's base → 0 → 3; both narrowly by base → 4 → 5 / 4 → 6.
+    # 3 UAVs: either priority order places one target's widest chain and leaves the other one short;
+    # rule 1b plans them as one tree branching at 4 (3 relays, each chain its fewest).
+    graph, pts = line_graph([(1, 2, 5.0), (0, 3, 5.0), (4, 5, 1.0), (4, 6, 1.0)], 7, [0, 1, 4])
+    core = RoadmapCore(graph, pts, 100.0)
+    a, b = _hops([2, 5], [5.0, 1.0]), _hops([3, 6], [5.0, 1.0])
+    plan = core.plan([a, b], budget=3, redundancy=False)
+    assert plan.chains == (((4, 5),), ((4, 6),))
+    assert sorted(plan.relays) == [4, 5, 6]
+    wide = core.plan([a, b], budget=4, redundancy=False)  # room for both widest chains: no tree
+    assert wide.chains == (((1, 2),), ((0, 3),))
+
+
+def test_pair_chains_keep_within_one_relay_of_each_fewest_and_the_uavs_left() -> None:
+    # the only shared branch point, 4, reaches A in 3 relays (4 → 7 → 5) and B in 2 (4 → 6)
+    graph, pts = line_graph([(4, 7, 1.0), (7, 5, 1.0), (4, 6, 1.0), (0, 3, 5.0)], 8, [0, 1, 4])
+    core = RoadmapCore(graph, pts, 100.0)
+    a, b = _hops([1, 5], [5.0, 1.0]), _hops([3, 6], [5.0, 1.0])
+    st = _State(np.zeros(8, dtype=bool), 4)
+    assert pair_chains(core, st, a, 1, b, 2) is None  # A's k = 1 (via 1): 3 relays > k + 1
+    assert st.left == 4 and not st.used and not st.blocked.any()  # a failed pair leaves st as it was
+    assert pair_chains(core, _State(np.zeros(8, dtype=bool), 3), a, 2, b, 2) is None  # 4 relays > 3 UAVs
+    got = pair_chains(core, st, a, 2, b, 2)
+    assert got is not None and got[0][0] == (4, 7, 5) and got[1][0] == (4, 6)
+    assert st.left == 0 and set(st.used) == {4, 5, 6, 7} and st.ends == {5, 6}
 
 
 def test_a_target_being_served_is_not_dropped_for_an_equal_count() -> None:
