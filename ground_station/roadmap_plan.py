@@ -9,7 +9,8 @@ The rule (``RoadmapCore.plan``):
 1. **Priority** when the fleet is short: targets in order of their fewest relays k_l (then index);
    a target whose chain needs more UAVs than are left is skipped, the next ones still tried. So the
    fleet serves as many targets as it can, each with a chain that holds at the margin, rather than
-   all targets with chains that do not.
+   all targets with chains that do not. 1b: a reachable target every order leaves unserved is planned
+   with a served one nearby as one three-terminal tree (``ground_station.roadmap_pairs``).
 2. **Chain of a target**: from the base, or from a relay already placed (a shared tree: the new chain
    runs through that relay's chain), or from a prefix of the target's previous chain; the option
    with the fewest new relays whose chain has at most k_l + 1 relays, ties to the one that keeps most
