@@ -11,8 +11,9 @@ before break, slots on the bus, resuming after a restart); the plan comes from
   candidates within a target's range, and kept while the target stands still.
 - **Interim rule** before the first plan (``interim``): every UAV gets a slot where it is, at least
   ``HOLD_ABOVE_M`` above terrain + clearance and under the ceiling, and no link: it holds position.
-- **Targets**: a moving target's hop set holds both where it is now (extrapolated from its reports)
-  and where it will be ``lookahead_s`` on; only its column of losses is recomputed.
+- **Targets**: a moving target's hop set holds along its track from where it is now (extrapolated
+  from its reports) to where it will be ``lookahead_s`` on (``ground_station.roadmap_track``); only
+  its columns of losses are recomputed.
 - **Slots → UAVs**: the UAVs of a target's primary chain keep their candidates while its chains
   are unchanged; the other slots, second chains' included, go to the UAVs not kept by a linear
   assignment on squared flight time at the speed limits (3)–(4), a primary chain's slot weighted
@@ -51,6 +52,7 @@ from ground_station.roadmap_setup import (
 )
 from ground_station.roadmap_spares import extension_point, future_waits, spare_points
 from ground_station.roadmap_tiers import TieredCore
+from ground_station.roadmap_track import TargetColumns, track_points
 from ground_station.roadmap_types import RoadmapPlan, TargetHopSet
 from splat.pathloss import PathLossModel
 from splat.terrain import SiteTerrain
@@ -96,7 +98,7 @@ class RoadmapMode(ChainMode):
         )
         self.core: RoadmapCore | None = None
         self.cache_hit = False
-        self._hops: dict[tuple[int, tuple[float, ...]], tuple[np.ndarray, np.ndarray]] = {}
+        self.columns: TargetColumns | None = None  # the targets' loss columns (after the warm-up)
         self._pos: dict[int, np.ndarray] = {}  # the last tick's UAV positions (ENU m)
         self.braids: list[list[tuple[int, ...]]] = [[] for _ in scn.targets]
 
@@ -126,6 +128,12 @@ class RoadmapMode(ChainMode):
             self.core = TieredCore(graph, losses.points, sep, wide, rc.roadmap_near_chains)
         else:
             self.core = RoadmapCore(graph, losses.points, sep, rc.roadmap_near_chains)
+        f_mhz, tg = self.scn.propagation.f_mhz, self.scn.targets
+        self.columns = TargetColumns(
+            losses.points, lambda tx, rx: self.model.loss_db(tx, rx), [t.max_loss_db for t in tg],
+            [self.spec.target_range_m(t.max_loss_db, f_mhz) for t in tg], self.spec.margin_db,
+            rc.roadmap_track_step_m,
+        )  # fmt: skip
         self.ready = True
         return True
 
@@ -144,41 +152,13 @@ class RoadmapMode(ChainMode):
 
     def target_hops(self, l: int, pos: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Candidates whose hop to target l at pos holds at the margin both ways, and their margins (dB)."""
-        key = (l, tuple(np.round(pos, 0)))
-        hit = self._hops.get(key)
-        if hit is not None:
-            return hit
-        assert self.core is not None
-        t = self.scn.targets[l]
-        pts = self.core.points
-        rng = self.spec.target_range_m(t.max_loss_db, self.scn.propagation.f_mhz)
-        near = np.flatnonzero(np.linalg.norm(pts - pos, axis=1) <= rng)
-        loss = np.zeros(0)
-        if near.size:
-            loss = np.asarray(self.model.loss_db(pts[near], np.repeat(pos[None, :], near.size, axis=0)))
-        # both ways, as the static hops (roadmap_losses): the other way for those that hold one way
-        back = np.flatnonzero(loss <= t.max_loss_db - self.spec.margin_db)
-        if back.size:
-            rev = self.model.loss_db(np.repeat(pos[None, :], back.size, axis=0), pts[near[back]])
-            loss[back] = np.maximum(loss[back], np.asarray(rev))
-        ok = loss <= t.max_loss_db - self.spec.margin_db
-        out = (near[ok].astype(np.int64), t.max_loss_db - self.spec.margin_db - loss[ok])
-        mine = [k for k in self._hops if k[0] == l]
-        for k in mine[: max(0, len(mine) - 2)]:  # a moving target keeps its last three columns
-            del self._hops[k]
-        self._hops[key] = out
-        return out
+        assert self.columns is not None
+        return self.columns.hops(l, pos)
 
     def hop_set(self, l: int, now: np.ndarray, ahead: np.ndarray) -> TargetHopSet:
-        """Target l's hop set: candidates that hold both now and at its look-ahead position."""
-        i0, m0 = self.target_hops(l, now)
-        if np.allclose(now, ahead, atol=1.0):
-            return TargetHopSet(i0, m0)
-        i1, m1 = self.target_hops(l, ahead)
-        common, a, b = np.intersect1d(i0, i1, return_indices=True)
-        if common.size == 0:
-            return TargetHopSet(i0, m0)
-        return TargetHopSet(common.astype(np.int64), np.minimum(m0[a], m1[b]))
+        """Target l's hop set: candidates that hold along its track now → ahead (``roadmap_track``)."""
+        assert self.columns is not None
+        return self.columns.hop_set(l, now, ahead)
 
     def plan_for(
         self,
@@ -311,7 +291,7 @@ class RoadmapMode(ChainMode):
         base = np.asarray(scn.base.pos_enu_m, dtype=np.float64)[None, :]
         hops: dict[tuple[object, ...], Hop] = {}
         for l, cs in enumerate(plan.chains):
-            ends = np.unique(np.stack([now[l], ahead[l]]), axis=0)  # one end for a target standing still
+            ends = track_points(now[l], ahead[l], scn.reconfiguration.roadmap_track_step_m)
             for ch in cs:
                 hops.setdefault(("base", ch[0]), Hop(at[ch[0]], None, base, scn.base.max_loss_db))
                 for u, v in itertools.pairwise(ch):

@@ -177,6 +177,8 @@ class ReconfigurationSpec:
     roadmap_near_chains: bool = True  # "roadmap": a re-planned chain runs near its previous relays
     roadmap_braids: int = checked(2, ge=0)  # "roadmap": most braids (routes via UAVs at slots) a target
     roadmap_braid_sigma: float = checked(1.0, ge=0.0)  # "roadmap": a braid's hops hold this many σ
+    # "roadmap": a moving target's hops hold at points this far apart on its track (0: its two ends)
+    roadmap_track_step_m: float = checked(40.0, ge=0.0)
 
 
 @dataclass(frozen=True)
