@@ -14,7 +14,6 @@ Pure: on a ``RoadmapCore`` and its state types; used by ``RoadmapCore.plan``.
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -26,7 +25,7 @@ from ground_station.roadmap_types import (
     FloatArray,
     IntArray,
     Nodes,
-    RoadmapPlan,
+    PlanInputs,
     TargetHopSet,
     _State,
 )
@@ -112,22 +111,14 @@ def pair_chains(
     return None
 
 
-def paired(
-    core: RoadmapCore,
-    best: Tried,
-    hops: Sequence[TargetHopSet],
-    fewest: list[int | None],
-    budget: int,
-    previous: RoadmapPlan | None,
-    mine: list[BoolArray | None],
-    share: bool,
-) -> list[Tried]:
+def paired(core: RoadmapCore, best: Tried, inp: PlanInputs) -> list[Tried]:
     """Rule 1b's plans: the first reachable target `best` leaves unserved (priority order), paired
     with each of the PAIRS served targets whose hop sets are nearest its own (centroids, m).
 
     Only plans serving more targets than `best` are returned (most served first, then fewest relays).
     """
     _, chains, _, order = best
+    hops, fewest = inp.hops, inp.fewest
     served = [l for l in order if chains[l]]
     todo = [l for l in order if not chains[l] and fewest[l] is not None and hops[l].idx.size]
     if not todo or not served:
@@ -143,7 +134,7 @@ def paired(
         k_m = fewest[m]
         assert k_m is not None
         rest = tuple(x for x in order if x not in (l, m))
-        st, cs, ms, _ = core._primaries(rest, hops, fewest, budget, previous, mine, share)
+        st, cs, ms, _ = core._primaries(rest, inp)
         got = pair_chains(core, st, hops[l], k_l, hops[m], k_m)
         if got is None:
             continue

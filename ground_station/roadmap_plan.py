@@ -40,6 +40,7 @@ from ground_station.roadmap_types import (
     FloatArray,
     IntArray,
     Nodes,
+    PlanInputs,
     RoadmapPlan,
     TargetHopSet,
     _Option,
@@ -267,7 +268,8 @@ class RoadmapCore:
             self._near(previous.chains[l]) if previous and l < len(previous.chains) else None
             for l in range(n_t)
         ]
-        best = self._primaries(orders[0], hops, fewest, budget, previous, mine, share)
+        inp = PlanInputs(hops, fewest, budget, previous, mine, share)
+        best = self._primaries(orders[0], inp)
         if any(not best[1][l] for l in reach):
             rest = [l for l in first if fewest[l] is None]
             more = [tuple(sorted(reach, key=lambda l: (-(fewest[l] or 0), l)) + rest)]
@@ -277,8 +279,8 @@ class RoadmapCore:
             for o in more:
                 if o not in orders:
                     orders.append(o)
-                    tried.append(self._primaries(o, hops, fewest, budget, previous, mine, share))
-            for p in paired(self, tried[0], hops, fewest, budget, previous, mine, share)[:1]:
+                    tried.append(self._primaries(o, inp))
+            for p in paired(self, tried[0], inp)[:1]:
                 orders.append(p[3])
                 tried.append(p)
 
@@ -343,25 +345,18 @@ class RoadmapCore:
                 margins[l].append(got[1])
 
     def _primaries(
-        self,
-        order: tuple[int, ...],
-        hops: Sequence[TargetHopSet],
-        fewest: list[int | None],
-        budget: int,
-        previous: RoadmapPlan | None,
-        mine: list[BoolArray | None],
-        share: bool,
+        self, order: tuple[int, ...], inp: PlanInputs
     ) -> tuple[_State, list[list[Nodes]], list[list[float]], tuple[int, ...]]:
         """The primary chains placed in one priority order: (state, chains, margins, order)."""
-        st = _State(np.zeros(self.graph.n, dtype=bool), budget)
-        chains: list[list[Nodes]] = [[] for _ in hops]
-        margins: list[list[float]] = [[] for _ in hops]
-        others = others_near(mine)
+        st = _State(np.zeros(self.graph.n, dtype=bool), inp.budget)
+        chains: list[list[Nodes]] = [[] for _ in inp.hops]
+        margins: list[list[float]] = [[] for _ in inp.hops]
+        others = others_near(inp.mine)
         for l in order:
-            k = fewest[l]
+            k = inp.fewest[l]
             if k is None:
                 continue
-            got = self._chain(st, hops[l], k, old_chain(previous, l, 0), share, others(l))
+            got = self._chain(st, inp.hops[l], k, old_chain(inp.previous, l, 0), inp.share, others(l))
             if got is not None:
                 self._place(st, got[0])
                 chains[l].append(got[0])

@@ -1,12 +1,13 @@
 """The roadmap planner's data (design.md §11): target hop sets, plans, a plan under construction.
 
 Shared by ``ground_station.roadmap_plan`` (the core), ``roadmap_tiers`` and ``roadmap_mode``, with the
-previous plan's chains (``old_chain``) and the candidates near other targets' (``others_near``).
+previous plan's chains (``old_chain``), the candidates near other targets' (``others_near``) and what every
+priority order of a plan shares (``PlanInputs``).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -51,6 +52,18 @@ class RoadmapPlan:
             for c in cs:
                 out.update(dict.fromkeys(c))
         return list(out)
+
+
+@dataclass(frozen=True)
+class PlanInputs:
+    """What every priority order of one plan shares (``RoadmapCore.plan``)."""
+
+    hops: Sequence[TargetHopSet]  # per target, its hop set
+    fewest: list[int | None]  # per target, k_l (None: unreachable)
+    budget: int  # UAVs
+    previous: RoadmapPlan | None
+    mine: list[BoolArray | None]  # per target, the candidates near its previous chain
+    share: bool  # chains may branch off other targets' relays
 
 
 @dataclass
