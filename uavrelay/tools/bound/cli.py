@@ -73,7 +73,8 @@ def _rows(r: dict[str, Any]) -> list[dict[str, Any]]:
     extra = {k: v for k, v in r.items() if k not in ("scenario",)}
     rows = []
     if tr["lower"] is not None:
-        rows.append(summary(case, "relays, all targets (lower bound)", "relays", [tr["lower"]], **extra))
+        kind = "exact" if tr["lower"] == tr.get("upper") else "lower bound"
+        rows.append(summary(case, f"relays, all targets ({kind})", "relays", [tr["lower"]], **extra))
     rows.append(
         summary(
             case, "servable targets", "targets", [r["servable"]], step_m=r["step_m"], of=len(r["targets"])
