@@ -13,7 +13,6 @@ from splat.pathloss import RadioParams
 from uavrelay.limits import Airspace, HopLimits, UavLimits
 from uavrelay.sampling import parse_sample_design
 from uavrelay.scenario_schema import (
-    SLOT_HOLD_STEPS,
     UAV_NODE,
     AirspaceSpec,
     BaseSpec,
@@ -126,15 +125,14 @@ class Scenario:
         )
 
     def slot_hold_m(self) -> float:
-        """How near its "roadmap" slot a UAV holds it (m): mpc.slot_hold_m, else ``SLOT_HOLD_STEPS`` ×
-        the lattice step; 0: never.
+        """How near its "roadmap" slot a UAV holds it (m): mpc.slot_hold_m, else the lattice step; 0: never.
 
         Such a UAV flies to the slot without link goals (its hops hold there by construction).
         """
         if self.reconfiguration.planner != "roadmap":
             return 0.0
         hold = self.mpc.slot_hold_m
-        return SLOT_HOLD_STEPS * self.reconfiguration.roadmap_step_m if hold is None else hold
+        return self.reconfiguration.roadmap_step_m if hold is None else hold
 
     def to_airspace(self) -> Airspace:
         """The airspace limits for the MPC."""

@@ -125,9 +125,6 @@ class LinksSpec:
     uav_max_loss_db: float = checked(105.0, gt=0.0)
 
 
-SLOT_HOLD_STEPS = 1.5  # mpc.slot_hold_m's default, in roadmap lattice steps (docs/planner.md, item 22)
-
-
 @dataclass(frozen=True)
 class MpcSpec:
     """MPC settings: horizon N, plane sample design, UAV–UAV lower-bound plane and slack bound, α override."""
@@ -146,7 +143,7 @@ class MpcSpec:
     # hops hold at the lattice point: over rugged terrain a loss varies by tens of dB within 25 m)
     slot_radius_m: float | None = checked(None, ge=0.0)
     # "roadmap": within this of its slot a UAV flies to it without link goals (the slot's hops hold by
-    # construction); absent: SLOT_HOLD_STEPS roadmap lattice steps; 0: never
+    # construction); absent: the roadmap's lattice step; 0: never
     slot_hold_m: float | None = checked(None, ge=0.0)
 
 
