@@ -4,7 +4,7 @@
 test lowers the priority of every agent from outside (nice 19 for its main thread, the one that steps
 the MPC, and for its session's scheduling group; Zenoh's threads, which keep its liveliness token,
 keep nice 0 inside it) and starts a CPU hog:
-two busy-loop processes per core, each pinned to its core with sched_setaffinity. The agents then
+``HOG_PER_CORE`` busy-loop processes per core, each pinned to its core with sched_setaffinity. The agents then
 cannot keep up with the clock. The world must count their late reports, each agent must skip to the
 newest tick (its log says how many stale ticks it skipped) instead of working through a backlog,
 and no UAV may be declared lost: a slow agent's token stays up. The hog processes are ended by PID.
@@ -33,18 +33,22 @@ DURATION_S = 60.0
 HOG_FROM_S, HOG_UNTIL_S = 10.0, 40.0  # simulated seconds between which the hog runs
 GROUP_NICE = 10
 AGENTS = ("uav1", "uav2", "uav3", "uav4")
+# busy loops per core: the agents' group then has 110 / (110 + 4 × 1024) of a core, about 2.6 %, so
+# that a step falls more than a tick behind on a fast core too (with 2, about 5 %, an AMD EPYC with
+# AVX-512 stepped within a tick or two: late reports, none skipped)
+HOG_PER_CORE = 4
 HOG = "import os, sys\nos.sched_setaffinity(0, {int(sys.argv[1])})\nwhile True:\n    pass\n"
 
 
 def start_hog() -> list[subprocess.Popen[bytes]]:
-    """Two busy loops per core this process may use, each pinned to its core."""
+    """HOG_PER_CORE busy loops per core this process may use, each pinned to its core."""
     cores = sorted(os.sched_getaffinity(0))
     return [
         subprocess.Popen(
             [sys.executable, "-c", HOG, str(c)], stdin=subprocess.DEVNULL, start_new_session=True
         )
         for c in cores
-        for _ in range(2)
+        for _ in range(HOG_PER_CORE)
     ]
 
 
