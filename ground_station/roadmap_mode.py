@@ -129,6 +129,7 @@ class RoadmapMode(ChainMode):
         else:
             self.core = RoadmapCore(graph, losses.points, sep, rc.roadmap_near_chains)
         f_mhz, tg = self.scn.propagation.f_mhz, self.scn.targets
+        # the loss through self.model at each call: a shell (or a test) may wrap the model after this
         self.columns = TargetColumns(
             losses.points, lambda tx, rx: self.model.loss_db(tx, rx), [t.max_loss_db for t in tg],
             [self.spec.target_range_m(t.max_loss_db, f_mhz) for t in tg], self.spec.margin_db,

@@ -21,6 +21,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from ground_station.roadmap import target_hops
 from ground_station.roadmap_types import TargetHopSet
 
 FloatArray = NDArray[np.float64]
@@ -81,8 +82,8 @@ class TargetColumns:
         if back.size:
             rev = self.loss_db(np.repeat(pos[None, :], back.size, axis=0), pts[near[back]])
             loss[back] = np.maximum(loss[back], np.asarray(rev))
-        ok = loss <= lim
-        out = (near[ok].astype(np.int64), lim - loss[ok])
+        ok, margin = target_hops(loss, self.limits_db[l], self.margin_db)
+        out = (near[ok].astype(np.int64), margin)
         mine = [k for k in self._hops if k[0] == l]
         keep = 2 * MAX_TRACK_POINTS + 1  # a moving target keeps its last tracks' columns
         for k in mine[: max(0, len(mine) - keep + 1)]:
@@ -94,11 +95,12 @@ class TargetColumns:
         """Target l's hop set: candidates whose hop holds at every point of its track now → ahead
         (``track_points``), with their smallest margin (dB); the set now if no candidate holds on all."""
         track = track_points(now, ahead, self.track_step_m)
-        idx, margin = self.hops(l, track[0])
+        at_now = self.hops(l, track[0])
+        idx, margin = at_now
         for p in track[1:]:
             i1, m1 = self.hops(l, p)
             common, a, b = np.intersect1d(idx, i1, return_indices=True)
             if common.size == 0:
-                return TargetHopSet(*self.hops(l, track[0]))
+                return TargetHopSet(*at_now)
             idx, margin = common.astype(np.int64), np.minimum(margin[a], m1[b])
         return TargetHopSet(idx, margin)

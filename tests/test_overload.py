@@ -2,7 +2,7 @@
 
 `uavrelay run` (a subprocess of its own, realtime ×SPEED) runs paper scenario 1; once it ticks, the
 test lowers the priority of every agent from outside (nice 19 for its main thread, the one that steps
-the MPC, and for its session's scheduling group; Zenoh's threads, which keep its liveliness token,
+the MPC, and for its POSIX session's scheduling group; Zenoh's threads, which keep its liveliness token,
 keep nice 0 inside it) and starts a CPU hog:
 ``HOG_PER_CORE`` busy-loop processes per core, each pinned to its core with sched_setaffinity. The agents then
 cannot keep up with the clock. The world must count their late reports, each agent must skip to the
@@ -33,9 +33,10 @@ DURATION_S = 60.0
 HOG_FROM_S, HOG_UNTIL_S = 10.0, 40.0  # simulated seconds between which the hog runs
 GROUP_NICE = 10
 AGENTS = ("uav1", "uav2", "uav3", "uav4")
-# busy loops per core: the agents' group then has 110 / (110 + 4 × 1024) of a core, about 2.6 %, so
-# that a step falls more than a tick behind on a fast core too (with 2, about 5 %, an AMD EPYC with
-# AVX-512 stepped within a tick or two: late reports, none skipped)
+# busy loops per core: by the kernel's weights (nice 10: 110, nice 0: 1024) the agents' group then has
+# 110 / (110 + 4 × 1024) of a core, about 2.6 %, so that a step falls more than a tick behind on a
+# fast core too (with 2, about 5 %, on an AMD EPYC with AVX-512 reports came late but no agent
+# skipped a stale tick)
 HOG_PER_CORE = 4
 HOG = "import os, sys\nos.sched_setaffinity(0, {int(sys.argv[1])})\nwhile True:\n    pass\n"
 

@@ -19,7 +19,7 @@ GRACE_S = 3.0  # wall seconds after the world's router is back: 6 client retry p
 
 @dataclass
 class BusLink:
-    """Whether the world hears the bus, from its session's router count, sampled at times it chooses."""
+    """Whether the world hears the bus, from its Zenoh session's router count, sampled at times it chooses."""
 
     grace_s: float = GRACE_S
     down_since: tuple[float, float] | None = None  # (sim t, wall s) the link went, while it is down
