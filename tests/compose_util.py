@@ -338,27 +338,29 @@ def tick_lag_s(direct: str, proxied: str, run: str, creds: str, n: int = 10) -> 
     from uavrelay.bus import Bus, BusConfig
 
     seen: dict[str, dict[bytes, float]] = {"direct": {}, "proxied": {}}
-    lock = threading.Lock()
+    lock = threading.Condition()  # notified by each sample
     buses = [Bus(BusConfig(endpoint=e, run=run, creds=creds)) for e in (direct, proxied)]
 
     def note(which: str) -> Callable[[Any], None]:
         def on(sample: Any) -> None:
             with lock:
                 seen[which].setdefault(sample.payload.to_bytes(), time.monotonic())
+                lock.notify_all()
 
         return on
 
     subs = [b.session.declare_subscriber(keys.tick(run), note(w)) for b, w in zip(buses, seen, strict=True)]
     try:
         deadline = time.monotonic() + 120.0
-        while True:
-            with lock:
+        with lock:
+            while True:
                 both = [t for t in seen["proxied"] if t in seen["direct"]]
                 lags = [seen["proxied"][t] - seen["direct"][t] for t in both]
-            if len(lags) >= n:
-                return sorted(lags)[len(lags) // 2]
-            assert time.monotonic() < deadline, f"only {len(lags)} ticks seen both ways: {seen}"
-            time.sleep(0.1)  # polling the callbacks' record, bounded by the deadline above
+                if len(lags) >= n:
+                    return sorted(lags)[len(lags) // 2]
+                left = deadline - time.monotonic()
+                assert left > 0, f"only {len(lags)} ticks seen both ways: {seen}"
+                lock.wait(left)  # until the next sample arrives
     finally:
         for sub in subs:
             sub.undeclare()

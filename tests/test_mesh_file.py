@@ -10,6 +10,7 @@ import json
 import re
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -206,17 +207,24 @@ def test_two_routers_under_access_control_route_what_the_acl_allows(tmp_path: Pa
         world = Bus(BusConfig(endpoint=a, run="m", creds=str(creds / "world" / "login.json")))
         buses += [uav2, world]
         got: list[str] = []
-        world.session.declare_subscriber(keys.states("m"), lambda s: got.append(str(s.key_expr)))
+        arrived = threading.Event()  # set once both UAV 2's state and its token have reached the world
+
+        def note(key: str) -> None:
+            got.append(key)
+            if keys.state("m", 2) in got and keys.alive("m", 2) in got:
+                arrived.set()
+
+        world.session.declare_subscriber(keys.states("m"), lambda s: note(str(s.key_expr)))
         # as the world and the ground station watch: with history, so a token that reached router A
         # before this subscription did is still seen
-        world.watch_alive(keys.alive_all("m"), lambda key, alive: got.append(key))
+        world.watch_alive(keys.alive_all("m"), lambda key, alive: note(key))
         uav2.token(keys.alive("m", 2))
         deadline = time.monotonic() + 20.0  # the token and the state cross the routers' link
-        while keys.state("m", 2) not in got or keys.alive("m", 2) not in got:
+        while not arrived.is_set():
             assert time.monotonic() < deadline, f"UAV 2 on router B never reached the world on A: {set(got)}"
             uav2.session.put(keys.state("m", 1), b"rogue")  # not its key: router B drops it
             uav2.session.put(keys.state("m", 2), b"own")
-            time.sleep(0.2)  # the next try, bounded by the deadline
+            arrived.wait(0.2)  # sent again until the routers' link carries it (a put before is lost)
         assert keys.state("m", 1) not in got, got  # sent before each own state, in order: never passed
         q = subprocess.run(
             [*routers, "--json", "--creds", str(creds / "launcher" / "login.json")],

@@ -8,6 +8,8 @@ graph and the same first plan (chains, slots and owners).
 
 from __future__ import annotations
 
+import os
+import selectors
 import subprocess
 import sys
 import time
@@ -115,13 +117,22 @@ def test_the_workers_die_with_a_killed_shell() -> None:
         if not Path(f"/proc/{proc.pid}/task/{proc.pid}/children").exists():
             pytest.skip("no /proc/PID/task/PID/children on this kernel")
         assert len(workers) >= 2
+        fds = [os.pidfd_open(w) for w in workers]  # each readable once its worker has ended
     finally:
         proc.kill()
         proc.wait(timeout=60)
-    deadline = time.monotonic() + 60.0
-    while any(Path(f"/proc/{w}").exists() for w in workers) and time.monotonic() < deadline:
-        time.sleep(0.05)
-    assert not any(Path(f"/proc/{w}").exists() for w in workers), "a worker outlived its shell"
+    try:
+        deadline = time.monotonic() + 60.0
+        with selectors.DefaultSelector() as sel:
+            for fd in fds:
+                sel.register(fd, selectors.EVENT_READ)
+            while sel.get_map() and (left := deadline - time.monotonic()) > 0:
+                for key, _ in sel.select(left):
+                    sel.unregister(key.fileobj)
+            assert not sel.get_map(), "a worker outlived its shell"
+    finally:
+        for fd in fds:
+            os.close(fd)
 
 
 @pytest.mark.parametrize("orphan", [True, False])
