@@ -18,7 +18,8 @@ before break, slots on the bus, resuming after a restart); the plan comes from
   are unchanged; the other slots, second chains' included, go to the UAVs not kept by a linear
   assignment on squared flight time at the speed limits (3)–(4), a primary chain's slot weighted
   ``PRIMARY_WEIGHT`` times a second chain's (a UAV already at a slot costs nothing there, so it
-  keeps it unless a shift is faster).
+  keeps it unless a shift is faster); then improved on the targets' summed outage
+  (``ground_station.roadmap_assign``, ``roadmap_ready_assign``).
 - **Spares**: UAVs with no relay slot wait where they shorten a chain's growth or turn (a moving
   target's next chain) or a repair (``spare_waits``, ``ground_station.roadmap_spares``), or stand by.
 - **Repair**: a chain that lost a UAV stays the previous plan's chain (candidates, not UAVs), so the
@@ -40,6 +41,7 @@ from ground_station.chains import Box
 from ground_station.model import LossTable
 from ground_station.planner import Slot, assign
 from ground_station.roadmap import LIFT_M, BatchMap, free_space_range_m, neighbours
+from ground_station.roadmap_assign import PRIMARY_WEIGHT, outage_assign
 from ground_station.roadmap_braids import table_braids
 from ground_station.roadmap_plan import RoadmapCore
 from ground_station.roadmap_refine import Hop, refine
@@ -60,7 +62,6 @@ from uavrelay.messages import Tick
 from uavrelay.scenario import Scenario
 
 HOLD_ABOVE_M = 30.0  # the interim hold height: at least this far above terrain + clearance
-PRIMARY_WEIGHT = 10.0  # a primary chain's slot counts this many times a second chain's in the assignment
 MIN_SEP_M = 150.0  # two relays' candidates at least this far apart (and beyond the UAV–UAV lower bound)
 
 
@@ -168,8 +169,13 @@ class RoadmapMode(ChainMode):
         now: list[np.ndarray],
         ahead: list[np.ndarray],
         previous: RoadmapFleet | None,
+        carried: frozenset[int] = frozenset(),
     ) -> RoadmapFleet:
-        """The plan for the UAVs `ids` at `pos`, targets now and `lookahead_s` on (ENU m)."""
+        """The plan for the UAVs `ids` at `pos`, targets now and `lookahead_s` on (ENU m).
+
+        carried: the targets whose previous primary chain is routed (it carries them while the new
+        one is flown; ``roadmap_ready_assign``).
+        """
         core = self.core
         assert core is not None
         hops = [self.hop_set(l, now[l], ahead[l]) for l in range(len(self.scn.targets))]
@@ -206,6 +212,15 @@ class RoadmapMode(ChainMode):
             w = [PRIMARY_WEIGHT if c in primary else 1.0 for c in todo]
             got = assign(free, pos, speeds, core.points[todo], octagon, w)
             owner.update(zip(todo, got, strict=True))
+            if self.scn.reconfiguration.roadmap_ready_assign:
+                hold = [
+                    float("inf") if np.allclose(n, a, atol=1.0) else self.scn.reconfiguration.lookahead_s
+                    for n, a in zip(now, ahead, strict=True)
+                ]
+                owner = outage_assign(
+                    plan.chains, previous, owner, todo, pos, speeds, core.points, octagon, w, hold, carried,
+                    self.spec.lattice.step_m,
+                )  # fmt: skip
         # a second chain the previous plan had, with the same UAVs on it, holds its slots too
         same += [
             c
@@ -317,7 +332,13 @@ class RoadmapMode(ChainMode):
         pos = {u: np.asarray(tick.states[str(u)]["pos"], dtype=np.float64) for u in ids}
         now = self.predicted_targets(tick.t_s, 0.0)
         ahead = self.predicted_targets(tick.t_s)
-        self.plan = self.plan_for(ids, pos, now, ahead, self.plan)
+        prev = self.plan
+        carried = frozenset(
+            l
+            for l, cs in enumerate(prev.chains_uav if prev is not None else ())
+            if cs and (l, tuple(cs[0])) in self.admission.routed
+        )
+        self.plan = self.plan_for(ids, pos, now, ahead, prev, carried)
         p = self.plan.plan
         relays = [len(cs[0]) if cs else 0 for cs in p.chains]
         margins = [round(float(ms[0]), 2) if ms else None for ms in p.margins_db]

@@ -356,3 +356,40 @@ def test_a_lost_relay_is_replaced_from_another_target_s_second_chain_when_it_is_
     after = rm.plan_for([a, b, c, d], pos, tg, tg, before)
     assert (after.owner[0], after.owner[1], after.owner[3]) == (a, c, b)  # the gap from 500 m
     assert after.owner[2] == d  # the spare takes the second chain's place
+
+
+def test_a_shared_trunk_s_uav_stays_when_the_grown_branch_would_wait_for_a_far_one(
+    mode: tuple[Scenario, RoadmapMode, list[int]], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Target 0's chain is A (a join gives it a second chain D); moving target 1's grows A, B → A, B, C.
+    Squared flight time shifts (the UAV 5 km off to A: 5000² + 2 · 1000² < 7000²), so both targets
+    would wait for it; by outage (``roadmap_ready_assign``) A and B keep their UAVs and C's comes from
+    the far side."""
+    scn, rm, _ = mode
+    assert rm.core is not None and len(scn.uavs) >= 4 and len(scn.targets) >= 2
+    a, b, c, d = 0, 1, 2, 3
+    pts = np.array([[1000.0, 0.0, 800.0], [2000.0, 0.0, 800.0], [3000.0, 0.0, 800.0], [-4000.0, 0.0, 800.0]])
+    _on_points(rm, monkeypatch, pts)
+    n_t = len(scn.targets)
+
+    def plan_of(t0: tuple[tuple[int, ...], ...], t1: tuple[int, ...]) -> RoadmapPlan:
+        chains = tuple(t0 if l == 0 else (t1,) if l == 1 else () for l in range(n_t))
+        margins = tuple(tuple(1.0 for _ in cs) for cs in chains)
+        return RoadmapPlan(chains, margins, (1, 2) + (1,) * (n_t - 2), tuple(range(n_t)))
+
+    u0, u1, far, u3 = (u.id for u in scn.uavs[:4])
+    owner = {a: u0, b: u1}
+    slots = {u: tuple(pts[k]) for k, u in owner.items()}
+    chains_uav = tuple(((u0,),) if l == 0 else ((u0, u1),) if l == 1 else () for l in range(n_t))
+    before = RoadmapFleet(plan_of(((a,),), (a, b)), chains_uav, owner, slots)  # type: ignore[arg-type]
+    pos = {u0: pts[a], u1: pts[b], far: np.array([-4000.0, 0.0, 800.0]), u3: pts[d]}
+    monkeypatch.setattr(rm.core, "plan", lambda *a_, **k: plan_of(((a,), (d,)), (a, b, c)))
+    now = [np.zeros(3)] * n_t
+    ahead = [np.zeros(3)] + [np.array([300.0, 0.0, 0.0])] * (n_t - 1)
+    after = rm.plan_for([u0, u1, far, u3], pos, now, ahead, before, frozenset({0, 1}))
+    assert (after.owner[a], after.owner[b]) == (u0, u1)
+    assert after.owner[c] in (far, u3)  # the new end relay comes from the far side
+    rc = dataclasses.replace(scn.reconfiguration, roadmap_ready_assign=False)
+    monkeypatch.setattr(rm, "scn", dataclasses.replace(scn, reconfiguration=rc))
+    shifted = rm.plan_for([u0, u1, far, u3], pos, now, ahead, before, frozenset({0, 1}))
+    assert shifted.owner[a] in (far, u3)  # the squared assignment alone: one 5 km off to the shared trunk

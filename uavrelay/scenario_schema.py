@@ -179,6 +179,7 @@ class ReconfigurationSpec:
     roadmap_braid_sigma: float = checked(1.0, ge=0.0)  # "roadmap": a braid's hops hold this many σ
     # "roadmap": a moving target's hops hold at points this far apart on its track (0: its two ends)
     roadmap_track_step_m: float = checked(40.0, ge=0.0)
+    roadmap_ready_assign: bool = True  # "roadmap": slots → UAVs by when each chain is complete
 
 
 @dataclass(frozen=True)

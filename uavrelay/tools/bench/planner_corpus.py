@@ -90,8 +90,10 @@ def replans(scn: Scenario, mode: RoadmapMode, plan: RoadmapFleet, sim: WorldSim)
         ids = sim.candidates(t)
         now = [track.true_pos(t) for track in sim.tracks]
         ahead = [track.true_pos(t + look) for track in sim.tracks]
+        # every UAV at its slot: each target's chain carries it (routed), as in service
+        carried = frozenset(l for l, cs in enumerate(plan.chains_uav) if cs)
         t0 = time.perf_counter()
-        plan = mode.plan_for(ids, pos, now, ahead, plan)
+        plan = mode.plan_for(ids, pos, now, ahead, plan, carried)
         out["loss" if t in losses else "periodic"].append(time.perf_counter() - t0)
     return out
 
