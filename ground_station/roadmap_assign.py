@@ -145,13 +145,13 @@ def outage_assign(
     """The plan's assignment `owner` (candidate → UAV) improved on the targets' summed outage.
 
     chains: per target its planned chains (candidates, primary first); todo: the candidates not
-    kept (``weights`` their tie-break weights); pos, speeds: the live UAVs' positions (ENU m) and
-    speed limits (m/s; (3)–(4)); points: the candidates (n, 3, ENU m); hold_s: per target how long
-    its previous chain still carries it (s); carried: the targets whose previous primary chain is
-    routed. Flight times go to the new slots' lattice points, and for kept slots to where they were
-    held; a carried target's previous primary chain, all its UAVs alive, carries it while they stay.
-    A slot is refined up to a lattice step (`step_m`) off its point, so a move must gain more than a
-    primary chain's flight over one step at the slowest speed.
+    kept (``weights`` their tie-break weights); speeds: the live UAVs' speed limits (m/s; (3)–(4)),
+    pos their positions (ENU m; other UAVs' are ignored); points: the candidates (n, 3, ENU m);
+    hold_s: per target how long its previous chain still carries it (s); carried: the targets whose
+    previous primary chain is routed. Flight times go to the new slots' lattice points, and for kept
+    slots to where they were held; a carried target's previous primary chain, all its UAVs alive,
+    carries it while they stay. A slot is refined up to a lattice step (`step_m`) off its point, so
+    a move must gain more than a primary chain's flight over one step at the slowest speed.
     """
     held = previous.slots if previous is not None else {}
     fixed = {c: u for c, u in owner.items() if c not in todo}
@@ -159,12 +159,12 @@ def outage_assign(
         (u, c): flight_time_s(pos[u], np.asarray(held.get(u, points[c])), *speeds[u], octagon)
         for c, u in fixed.items()
     }
-    movers = [u for u in pos if u not in fixed.values()]
+    movers = [u for u in speeds if u not in fixed.values()]
     times.update(
         {(u, c): flight_time_s(pos[u], points[c], *speeds[u], octagon) for u in movers for c in todo}
     )
     old = previous.plan.chains if previous is not None else ()
-    live = {c: u for c, u in previous.owner.items() if u in pos} if previous is not None else {}
+    live = {c: u for c, u in previous.owner.items() if u in speeds} if previous is not None else {}
     terms: list[ChainTerm] = []
     for l, cs in enumerate(chains):
         if not cs:

@@ -383,6 +383,7 @@ def test_a_shared_trunk_s_uav_stays_when_the_grown_branch_would_wait_for_a_far_o
     chains_uav = tuple(((u0,),) if l == 0 else ((u0, u1),) if l == 1 else () for l in range(n_t))
     before = RoadmapFleet(plan_of(((a,),), (a, b)), chains_uav, owner, slots)  # type: ignore[arg-type]
     pos = {u0: pts[a], u1: pts[b], far: np.array([-4000.0, 0.0, 800.0]), u3: pts[d]}
+    pos[1 + max(u.id for u in scn.uavs)] = pts[c]  # a position for a UAV not in the ids: ignored
     monkeypatch.setattr(rm.core, "plan", lambda *a_, **k: plan_of(((a,), (d,)), (a, b, c)))
     now = [np.zeros(3)] * n_t
     ahead = [np.zeros(3)] + [np.array([300.0, 0.0, 0.0])] * (n_t - 1)
