@@ -148,29 +148,41 @@ class Project:
             assert cid, f"no container for service {name}"
             self.ids[name] = cid
 
+    def cid(self, name: str) -> str:
+        """A service's container id: from `up`, or looked up now (the delay proxy's first connection
+        can come before `up` has listed the containers: the agent starts as soon as the router is
+        healthy)."""
+        if name not in self.ids:
+            cid = self.run("ps", "-a", "-q", name).strip()
+            assert cid, f"no container for service {name}"
+            self.ids[name] = cid
+        return self.ids[name]
+
     def state(self, name: str) -> dict[str, Any]:
         """docker's State of a service's container."""
-        return dict(json.loads(docker("inspect", "-f", "{{json .State}}", self.ids[name])))
+        return dict(json.loads(docker("inspect", "-f", "{{json .State}}", self.cid(name))))
 
     def network(self) -> str:
         """The project's network (the one the router is on)."""
-        nets = json.loads(docker("inspect", "-f", "{{json .NetworkSettings.Networks}}", self.ids["router"]))
+        nets = json.loads(docker("inspect", "-f", "{{json .NetworkSettings.Networks}}", self.cid("router")))
         (name,) = nets
         return str(name)
 
     def ip(self, name: str) -> str:
         """A service's address on the project's network."""
         fmt = "{{range .NetworkSettings.Networks}}{{.IPAddress}}{{end}}"
-        return docker("inspect", "-f", fmt, self.ids[name]).strip()
+        return docker("inspect", "-f", fmt, self.cid(name)).strip()
 
     def pid(self, name: str) -> int:
         """The host PID of a service's container (its network namespace)."""
-        return int(docker("inspect", "-f", "{{.State.Pid}}", self.ids[name]).strip())
+        pid = int(docker("inspect", "-f", "{{.State.Pid}}", self.cid(name)).strip())
+        assert pid > 0, f"{name} is not running: {self.state(name)}"
+        return pid
 
     def wait_log(self, name: str, text: str, timeout_s: float, since: float | None = None) -> str:
         """Follow a service's output (from Unix time `since`, else the start) until a line holds text;
         fail if the deadline passes or the output ends first. Returns the line."""
-        args = ["docker", "logs", "-f", *(["--since", f"{since:.3f}"] if since else []), self.ids[name]]
+        args = ["docker", "logs", "-f", *(["--since", f"{since:.3f}"] if since else []), self.cid(name)]
         p = subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         assert p.stdout is not None
         seen: list[str] = []
