@@ -174,6 +174,5 @@ def outage_assign(
         terms.append(ChainTerm(PRIMARY_WEIGHT, tuple(cs[0]), intact, hold_s[l]))
         terms += [ChainTerm(1.0, tuple(ch)) for ch in cs[1:]]
     free = [u for u in movers if u not in owner.values()]
-    slowest = min((sp[0] for sp in speeds.values()), default=1.0)
-    gain = PRIMARY_WEIGHT * step_m / max(slowest, 1e-3)
+    gain = PRIMARY_WEIGHT * step_m / min(sp[0] for sp in speeds.values())  # s̄ > 0 (the schema)
     return ready_assign(owner, todo, free, times, terms, dict(zip(todo, weights, strict=True)), gain)

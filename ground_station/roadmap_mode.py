@@ -214,7 +214,7 @@ class RoadmapMode(ChainMode):
             owner.update(zip(todo, got, strict=True))
             if self.scn.reconfiguration.roadmap_ready_assign:
                 hold = [
-                    float("inf") if np.allclose(n, a, atol=1.0) else self.scn.reconfiguration.lookahead_s
+                    float("inf") if standing(n, a) else self.scn.reconfiguration.lookahead_s
                     for n, a in zip(now, ahead, strict=True)
                 ]
                 owner = outage_assign(
@@ -255,7 +255,7 @@ class RoadmapMode(ChainMode):
         adj = core.graph.adj
         waits: list[int] = []
         for l, cs in enumerate(plan.chains):
-            if len(waits) >= n or not cs or np.allclose(now[l], ahead[l], atol=1.0):
+            if len(waits) >= n or not cs or standing(now[l], ahead[l]):
                 continue
             far_idx, far_margin = self.target_hops(l, 2.0 * ahead[l] - now[l])
             end = cs[0][-1]
@@ -381,6 +381,11 @@ class RoadmapMode(ChainMode):
         """The plan's chains per target (primary first; none for an unserved target)."""
         assert self.plan is not None
         return [list(cs) for cs in self.plan.chains_uav]
+
+
+def standing(now: np.ndarray, ahead: np.ndarray) -> bool:
+    """True for a target that stands still: where it is now and `lookahead_s` on within 1 m (ENU m)."""
+    return bool(np.allclose(now, ahead, atol=1.0))
 
 
 def _slot(p: np.ndarray) -> Slot:

@@ -190,7 +190,7 @@ def _open_error(cfg: BusConfig, user: str | None) -> BusError:
 
 
 class Bus:
-    """A process's session with typed publish/subscribe and liveliness helpers."""
+    """A process's Zenoh session with typed publish/subscribe and liveliness helpers."""
 
     def __init__(self, cfg: BusConfig) -> None:
         self.cfg = cfg
