@@ -126,9 +126,11 @@ class RoadmapMode(ChainMode):
         wide_db = rc.roadmap_wide_sigma * max(self.scn.fading.shadowing_sigma_db, 0.0)
         if wide_db > self.spec.margin_db:  # wide chains first (ground_station.roadmap_tiers)
             wide = scenario_graph(self.scn, losses, wide_db)
-            self.core = TieredCore(graph, losses.points, sep, wide, rc.roadmap_near_chains)
+            self.core = TieredCore(
+                graph, losses.points, sep, wide, rc.roadmap_near_chains, rc.roadmap_flown_cost
+            )
         else:
-            self.core = RoadmapCore(graph, losses.points, sep, rc.roadmap_near_chains)
+            self.core = RoadmapCore(graph, losses.points, sep, rc.roadmap_near_chains, rc.roadmap_flown_cost)
         f_mhz, tg = self.scn.propagation.f_mhz, self.scn.targets
         # the loss through self.model at each call: a shell (or a test) may wrap the model after this
         self.columns = TargetColumns(
@@ -186,7 +188,8 @@ class RoadmapMode(ChainMode):
             # a chain with a lost UAV is kept whole: repaired, the lost UAV's candidate goes to a free
             # UAV while the others hold theirs (the planner still replaces the chain if a hop broke)
             prev_plan = previous.plan
-        plan = core.plan(hops, len(ids), prev_plan, redundancy=self.scn.reconfiguration.roadmap_redundancy)
+        rc = self.scn.reconfiguration
+        plan = core.plan(hops, len(ids), prev_plan, redundancy=rc.roadmap_redundancy, carried=carried)
         nodes = plan.relays
         # a target whose chains are unchanged (and all held) keeps its primary chain's UAVs (a second
         # chain's UAV may fill another target's gap). The other slots go by assignment to every UAV
@@ -212,9 +215,9 @@ class RoadmapMode(ChainMode):
             w = [PRIMARY_WEIGHT if c in primary else 1.0 for c in todo]
             got = assign(free, pos, speeds, core.points[todo], octagon, w)
             owner.update(zip(todo, got, strict=True))
-            if self.scn.reconfiguration.roadmap_ready_assign:
+            if rc.roadmap_ready_assign:
                 hold = [
-                    float("inf") if standing(n, a) else self.scn.reconfiguration.lookahead_s
+                    float("inf") if standing(n, a) else rc.lookahead_s
                     for n, a in zip(now, ahead, strict=True)
                 ]
                 owner = outage_assign(
@@ -232,7 +235,7 @@ class RoadmapMode(ChainMode):
         where = self.slot_points(plan, nodes, same, previous, now, ahead)
         slots = {owner[c]: _slot(where[c]) for c in nodes}
         spares = [u for u in ids if u not in slots]
-        if spares and nodes and self.scn.reconfiguration.roadmap_spare_slots:
+        if spares and nodes and rc.roadmap_spare_slots:
             at = self.spare_waits(plan, nodes, len(spares), now, ahead)
             got = assign(spares, pos, speeds, core.points[at], octagon) if len(at) else ()
             slots.update({u: _slot(core.points[c]) for c, u in zip(at, got, strict=True)})

@@ -14,10 +14,15 @@ The rule (``RoadmapCore.plan``):
 2. **Chain of a target**: from the base, or from a relay already placed (a shared tree: the new chain
    runs through that relay's chain), or from a prefix of the target's previous chain; the option
    with the fewest new relays whose chain has at most k_l + 1 relays, ties to the one that keeps most
-   of the previous chain, then the widest (largest weakest-hop margin). For a target that had a
-   chain, the relays after a start are the chain nearest its previous relays among those whose hops
-   keep min(widest, NEAR_FLOOR_DB) (``near``: when a moving target's chain is re-routed, the UAVs in
-   place fly least). New relays keep ``sep_m`` from every placed one (two UAVs never share a point).
+   of the previous chain, then the widest (largest weakest-hop margin). A previous chain in service
+   (routed: ``carried``) that still holds and reaches the target whole is kept instead if it has no
+   more relays than that option and that option saves fewer than ``flown_cost`` UAVs per relay it
+   flies to: a chain in place is not traded for a branch off another target's relay that saves a
+   UAV but must be flown (a shorter chain, or a chain grown at its end, goes by the rule). For a
+   target that had a chain, the relays after a start are the chain nearest its previous relays among
+   those whose hops keep min(widest, NEAR_FLOOR_DB) (``near``: when a moving target's chain is
+   re-routed, the UAVs in place fly least). New relays keep ``sep_m`` from every placed one (two
+   UAVs never share a point).
 3. **Redundancy**: UAVs left over give targets a second chain disjoint from every other relay (of at
    most k_l + 1 relays): first the targets that had one, then the most primary relays protected
    per UAV of the second chain, then the cheapest, then the weakest (smallest margin) first.
@@ -56,9 +61,17 @@ NEAR_FLOOR_DB = 0.5  # a re-planned chain near its old one keeps at least this m
 class RoadmapCore:
     """The hop graph with what every plan reuses: its pattern, edge list and the base's hop distances."""
 
-    def __init__(self, graph: HopGraph, points: FloatArray, sep_m: float, near: bool = True) -> None:
-        """`near`: a target's re-planned chain runs near its previous one (``layered_near``)."""
+    def __init__(
+        self, graph: HopGraph, points: FloatArray, sep_m: float, near: bool = True, flown_cost: float = 0.0
+    ) -> None:
+        """`near`: a target's re-planned chain runs near its previous one (``layered_near``).
+
+        `flown_cost`: a target's routed previous chain, whole, is kept against an option of fewest new
+        relays that saves fewer than this many UAVs per relay it flies to and is no shorter (rule 2;
+        0: off).
+        """
         self.near = near
+        self.flown_cost = flown_cost
         self.graph = graph
         self.points = np.asarray(points, dtype=np.float64)
         self.sep_m = sep_m
@@ -159,20 +172,35 @@ class RoadmapCore:
         return [(o, n) for o, n in out if len(o.prefix) + n <= k + 1 and len(o.prefix) + n > 0]
 
     def _chain(
-        self, st: _State, tgt: TargetHopSet, k: int, old: Nodes, share: bool, avoid: BoolArray | None = None
+        self,
+        st: _State,
+        tgt: TargetHopSet,
+        k: int,
+        old: Nodes,
+        share: bool,
+        avoid: BoolArray | None = None,
+        in_service: bool = False,
     ) -> tuple[Nodes, float, int] | None:
         """The best chain for a target now: (nodes, margin, new relays), or None if none fits.
 
         New relays stay off `avoid` (other targets' previous chains) if a chain can; else it is ignored.
+        in_service: `old` is routed (``flown_cost`` applies).
         """
         if avoid is not None:
-            kept = self._chain_in(st, ~(st.blocked | avoid), tgt, k, old, share)
+            kept = self._chain_in(st, ~(st.blocked | avoid), tgt, k, old, share, in_service)
             if kept is not None:
                 return kept
-        return self._chain_in(st, ~st.blocked, tgt, k, old, share)
+        return self._chain_in(st, ~st.blocked, tgt, k, old, share, in_service)
 
     def _chain_in(
-        self, st: _State, allowed: BoolArray, tgt: TargetHopSet, k: int, old: Nodes, share: bool
+        self,
+        st: _State,
+        allowed: BoolArray,
+        tgt: TargetHopSet,
+        k: int,
+        old: Nodes,
+        share: bool,
+        in_service: bool = False,
     ) -> tuple[Nodes, float, int] | None:
         """_chain with new relays among the allowed candidates."""
         d_t = self.bfs(tgt.idx, allowed, k + 1)
@@ -182,12 +210,15 @@ class RoadmapCore:
         if not opts:
             return None
         opts.sort(key=lambda on: (on[0].new + on[1], -on[0].reuse, -on[0].margin_db))
+        # the previous chain whole, still reaching the target (kept unless ``flown_cost`` says otherwise)
+        whole = [(o, n) for o, n in opts if in_service and n == 0 and old and o.prefix == old]
+        search = opts[:TOP_OPTIONS] + [on for on in whole if on not in opts[:TOP_OPTIONS]]
         tgt_margin = np.full(self.graph.n, -np.inf)
         tgt_margin[tgt.idx] = tgt.margin_db
-        found: list[tuple[tuple[int, int, float], Nodes, float, int]] = []
+        found: list[tuple[tuple[int, int, float], int, Nodes, float, int]] = []
         edges: tuple[IntArray, IntArray, FloatArray] | None = None
         cost: FloatArray | None = None
-        for opt, n in opts[:TOP_OPTIONS]:
+        for opt, n in search:
             if n == 0:
                 nodes, margin = opt.prefix, min(opt.margin_db, float(tgt_margin[opt.prefix[-1]]))
             else:
@@ -216,10 +247,16 @@ class RoadmapCore:
                     )
                 nodes, margin = opt.prefix + got[0], min(opt.margin_db, got[1])
             new = opt.new + n
-            found.append(((new, -opt.reuse, -margin), nodes, margin, new))
+            found.append(((new, -opt.reuse, -margin), n, nodes, margin, new))
         if not found:
             return None
-        _, nodes, margin, new = min(found, key=lambda f: f[0])
+        best = min(found, key=lambda f: f[0])
+        # the previous chain whole is kept if no longer than the option of fewest new relays and if
+        # that option saves fewer than flown_cost UAVs per relay it would fly to
+        kept = [f for f in found if in_service and f[2] == old and len(old) <= len(best[2])]
+        if kept and self.flown_cost > 0.0 and kept[0][0][0] < best[0][0] + self.flown_cost * best[1]:
+            best = kept[0]
+        _, _, nodes, margin, new = best
         return nodes, margin, new
 
     def _near(self, chains: Sequence[Nodes]) -> BoolArray:
@@ -248,8 +285,11 @@ class RoadmapCore:
         previous: RoadmapPlan | None = None,
         redundancy: bool = True,
         share: bool = True,
+        carried: frozenset[int] = frozenset(),
     ) -> RoadmapPlan:
         """Chains for every target the budget (UAVs) allows; see the module's rule.
+
+        carried: the targets whose previous primary chain is in service (routed; ``flown_cost``).
 
         The primary chains are placed in priority order: fewest relays first. When that order leaves
         a reachable target unserved, the reverse order (the costliest first, so the cheaper ones branch
@@ -268,7 +308,7 @@ class RoadmapCore:
             self._near(previous.chains[l]) if previous and l < len(previous.chains) else None
             for l in range(n_t)
         ]
-        inp = PlanInputs(hops, fewest, budget, previous, mine, share)
+        inp = PlanInputs(hops, fewest, budget, previous, mine, share, carried)
         best = self._primaries(orders[0], inp)
         if any(not best[1][l] for l in reach):
             rest = [l for l in first if fewest[l] is None]
@@ -356,7 +396,8 @@ class RoadmapCore:
             k = inp.fewest[l]
             if k is None:
                 continue
-            got = self._chain(st, inp.hops[l], k, old_chain(inp.previous, l, 0), inp.share, others(l))
+            old = old_chain(inp.previous, l, 0)
+            got = self._chain(st, inp.hops[l], k, old, inp.share, others(l), l in inp.carried)
             if got is not None:
                 self._place(st, got[0])
                 chains[l].append(got[0])

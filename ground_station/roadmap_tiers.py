@@ -44,14 +44,20 @@ class TieredCore(RoadmapCore):
     """
 
     def __init__(
-        self, graph: HopGraph, points: FloatArray, sep_m: float, wide: HopGraph, near: bool = True
+        self,
+        graph: HopGraph,
+        points: FloatArray,
+        sep_m: float,
+        wide: HopGraph,
+        near: bool = True,
+        flown_cost: float = 0.0,
     ) -> None:
-        """`near`: as RoadmapCore's, for both graphs."""
-        super().__init__(graph, points, sep_m, near)
+        """`near`, `flown_cost`: as RoadmapCore's, for both graphs."""
+        super().__init__(graph, points, sep_m, near, flown_cost)
         self.extra_db = float(wide.margin_db - graph.margin_db)
         if self.extra_db <= 0.0:
             raise ValueError(f"the wide graph's margin {wide.margin_db} dB is not above {graph.margin_db} dB")
-        self.wide = RoadmapCore(wide, points, sep_m, near)
+        self.wide = RoadmapCore(wide, points, sep_m, near, flown_cost)
         self.wide.counts = self.counts  # one tally of the planner's calls
         self._tiers = True  # while planning: seek wide chains first
 
@@ -63,6 +69,7 @@ class TieredCore(RoadmapCore):
         old: Nodes,
         share: bool,
         avoid: np.ndarray | None = None,
+        in_service: bool = False,
     ) -> tuple[Nodes, float, int] | None:
         """The wide chain if it needs few enough new relays (above), else the base one (margin re base).
 
@@ -70,12 +77,12 @@ class TieredCore(RoadmapCore):
         base planner keeps it (repaired, or grown from its prefix): a chain in place is not traded
         for a wider one that would have to be flown.
         """
-        base = super()._chain(st, tgt, k, old, share, avoid)
+        base = super()._chain(st, tgt, k, old, share, avoid, in_service)
         wide_tgt = narrowed(tgt, self.extra_db)
         kept = bool(old) and self.chain_margin(old, tgt) > -np.inf
         if not self._tiers or (kept and self.wide.chain_margin(old, wide_tgt) == -np.inf):
             return base
-        got = self.wide._chain(st, wide_tgt, k, old, share, avoid)
+        got = self.wide._chain(st, wide_tgt, k, old, share, avoid, in_service)
         if got is None:
             return base
         nodes, margin, new = got
@@ -92,15 +99,16 @@ class TieredCore(RoadmapCore):
         previous: RoadmapPlan | None = None,
         redundancy: bool = True,
         share: bool = True,
+        carried: frozenset[int] = frozenset(),
     ) -> RoadmapPlan:
         """RoadmapCore.plan with wide chains first; the base-margin plan if it serves more targets."""
         self._tiers = True
-        plan = super().plan(hops, budget, previous, redundancy, share)
+        plan = super().plan(hops, budget, previous, redundancy, share, carried)
         if all(cs for cs, k in zip(plan.chains, plan.fewest, strict=True) if k is not None):
             return plan
         self._tiers = False
         try:
-            base = super().plan(hops, budget, previous, redundancy, share)
+            base = super().plan(hops, budget, previous, redundancy, share, carried)
         finally:
             self._tiers = True
         return base if served(base) > served(plan) else plan

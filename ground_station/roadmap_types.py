@@ -64,6 +64,7 @@ class PlanInputs:
     previous: RoadmapPlan | None
     mine: list[BoolArray | None]  # per target, the candidates near its previous chain
     share: bool  # chains may branch off other targets' relays
+    carried: frozenset[int] = frozenset()  # targets whose previous primary chain is in service
 
 
 @dataclass

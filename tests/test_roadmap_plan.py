@@ -298,3 +298,38 @@ def test_second_chains_go_where_they_protect_most_primary_relays_per_uav() -> No
     assert plan.chains == (((a0,),), ((b0, b1), (b2, b3)))
     both = core.plan([tgt_a, tgt_b], budget=7)
     assert both.chains == (((a0,), (a1, a2)), ((b0, b1), (b2, b3)))
+
+
+B = frozenset({1})  # target B's chain is in service
+
+
+def test_a_chain_in_place_is_kept_unless_a_branch_saves_more_than_its_flight() -> None:
+    """B's previous chain base → 1 → 2 → 3 still holds; A's relay 0 now offers B a branch 0 → 4 → 5
+    (one UAV fewer, two relays to fly to). With flown_cost = 1 B keeps its chain (3 new < 2 + 1·2);
+    with 0 (UAVs only) it is re-routed. A branch 0 → 5 (one relay flown) and a chain from the base
+    6 → 7 are shorter than B's chain: they re-route it under either; so does a branch as long as a
+    two-relay chain that saves one UAV for one relay flown (2 new, not < 1 + 1·1). A chain not in
+    service (not carried: its UAVs may still be flying) goes by the fewest new relays."""
+    hops = [(1, 2, 2.0), (2, 3, 2.0), (0, 4, 2.0), (4, 5, 2.0)]
+    graph, pts = line_graph(hops, 6, [0, 1])
+    a, b = _hops([0], [3.0]), _hops([3, 5], [2.0, 2.0])
+    previous = RoadmapPlan((((0,),), ((1, 2, 3),)), ((3.0,), (2.0,)), (1, 3), (0, 1))
+    kept = RoadmapCore(graph, pts, 100.0, flown_cost=1.0).plan([a, b], 10, previous, False, carried=B)
+    assert kept.chains == (((0,),), ((1, 2, 3),))
+    flying = RoadmapCore(graph, pts, 100.0, flown_cost=1.0).plan([a, b], 10, previous, redundancy=False)
+    assert flying.chains == (((0,),), ((0, 4, 5),))
+    moved = RoadmapCore(graph, pts, 100.0, flown_cost=0.0).plan([a, b], 10, previous, False, carried=B)
+    assert moved.chains == (((0,),), ((0, 4, 5),))
+    short, pts = line_graph([*hops, (0, 5, 2.0)], 6, [0, 1])
+    again = RoadmapCore(short, pts, 100.0, flown_cost=1.0).plan([a, b], 10, previous, False, carried=B)
+    assert again.chains == (((0,),), ((0, 5),))
+    fresh, pts = line_graph([*hops, (6, 7, 2.0)], 8, [0, 1, 6])
+    b2 = _hops([3, 5, 7], [2.0, 2.0, 2.0])
+    shorter = RoadmapCore(fresh, pts, 100.0, flown_cost=1.0).plan([a, b2], 10, previous, False, carried=B)
+    assert shorter.chains == (((0,),), ((6, 7),))
+    pair, pts = line_graph([(1, 2, 2.0), (0, 5, 2.0)], 6, [0, 1])
+    two = RoadmapPlan((((0,),), ((1, 2),)), ((3.0,), (2.0,)), (1, 2), (0, 1))
+    even = RoadmapCore(pair, pts, 100.0, flown_cost=1.0).plan(
+        [a, _hops([2, 5], [2.0, 2.0])], 10, two, False, carried=B
+    )
+    assert even.chains == (((0,),), ((0, 5),))

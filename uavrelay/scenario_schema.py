@@ -175,6 +175,9 @@ class ReconfigurationSpec:
     roadmap_spare_slots: bool = True  # "roadmap": with a target unplanned, spares wait near the relays
     roadmap_future_waits: bool = True  # "roadmap": no extension point: spares wait on the next chain
     roadmap_near_chains: bool = True  # "roadmap": a re-planned chain runs near its previous relays
+    # "roadmap": a routed chain that still holds is kept against one saving at most this many UAVs per
+    # relay it flies to (0: off; ground_station.roadmap_plan rule 2)
+    roadmap_flown_cost: float = checked(1.0, ge=0.0)
     roadmap_braids: int = checked(2, ge=0)  # "roadmap": most braids (routes via UAVs at slots) a target
     roadmap_braid_sigma: float = checked(1.0, ge=0.0)  # "roadmap": a braid's hops hold this many σ
     # "roadmap": a moving target's hops hold at points this far apart on its track (0: its two ends)
