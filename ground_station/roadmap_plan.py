@@ -211,7 +211,7 @@ class RoadmapCore:
             return None
         opts.sort(key=lambda on: (on[0].new + on[1], -on[0].reuse, -on[0].margin_db))
         # the previous chain whole, still reaching the target (kept unless ``flown_cost`` says otherwise)
-        whole = [(o, n) for o, n in opts if in_service and n == 0 and old and o.prefix == old]
+        whole = [(o, n) for o, n in opts if in_service and n == 0 and o.prefix == old]
         search = opts[:TOP_OPTIONS] + [on for on in whole if on not in opts[:TOP_OPTIONS]]
         tgt_margin = np.full(self.graph.n, -np.inf)
         tgt_margin[tgt.idx] = tgt.margin_db
