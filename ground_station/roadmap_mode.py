@@ -52,7 +52,7 @@ from ground_station.roadmap_setup import (
     scenario_graph,
     static_losses,
 )
-from ground_station.roadmap_spares import extension_point, future_waits, spare_points
+from ground_station.roadmap_spares import extension_point, future_waits, repair_waits
 from ground_station.roadmap_tiers import TieredCore
 from ground_station.roadmap_track import TargetColumns, track_points
 from ground_station.roadmap_types import RoadmapPlan, TargetHopSet
@@ -249,9 +249,10 @@ class RoadmapMode(ChainMode):
 
         First, per moving target whose chain's end will not reach it two look-aheads on, an
         extension point, or where there is none the new relays of its next chain there
-        (``roadmap_future_waits``); then, if the plan leaves a target unserved (standing by, a spare
-        would fly towards it), points spread over the primary chains' relays (``spare_points``,
-        k-centre). Other spares get no slot: they stand by.
+        (``roadmap_future_waits``); then points spread over the primary chains' relays
+        (``repair_waits``, k-centre): if the plan leaves a target unserved (standing by, a spare would
+        fly towards it), or with ``roadmap_spare_cover`` where no second chain's relay is near. Other
+        spares get no slot: they stand by.
         """
         core = self.core
         assert core is not None
@@ -275,13 +276,12 @@ class RoadmapMode(ChainMode):
                 nxt = core.future_chain(plan, l, TargetHopSet(far_idx, far_margin))
                 if nxt is not None:
                     waits += future_waits(core.points, nxt, cs[0], taken, core.sep_m, n - len(waits))
-        if len(waits) < n and any(not cs for cs in plan.chains):
-            primary = np.asarray([c for cs in plan.chains if cs for c in cs[0]], dtype=np.int64)
-            more = spare_points(
-                core.points, np.asarray(nodes, dtype=np.int64), n - len(waits), core.sep_m,
-                np.asarray(waits, dtype=np.int64), primary,
-            )  # fmt: skip
-            waits += [int(c) for c in more]
+        if len(waits) < n:
+            unplanned = any(not cs for cs in plan.chains)
+            if unplanned or self.scn.reconfiguration.roadmap_spare_cover:
+                waits += repair_waits(
+                    core.points, plan.chains, nodes, waits, n - len(waits), core.sep_m, unplanned
+                )
         return np.asarray(waits, dtype=np.int64)
 
     def slot_points(

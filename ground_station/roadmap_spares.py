@@ -7,7 +7,9 @@ dropped when the fleet is short) is the hop from the base to that target: kilome
 relay it could replace. So when the plan leaves a target unserved, the ground station gives the
 spares lattice candidates spread over the primary chains' relays (``spare_points``: greedy
 k-centre, the farthest relay's nearest spare as near as can be): one spare waits at the relays'
-centre, more split them. While every target is planned, spares stand by in the weakest chain.
+centre, more split them. While every target is planned, the second chains' relays count as covering
+too (their UAVs are the nearest repair of the relays near them), so spares wait by the relays no
+second chain is near (``repair_waits``; ``roadmap_spare_cover`` off: they stand by in the weakest chain).
 
 A moving target's chain grows or turns when the target leaves its end relay's reach; its new relays
 then come from wherever spares are, and the chain's UAVs shift towards them. So first, for each
@@ -137,3 +139,30 @@ def spare_points(
         near = reach[j]
         ok &= np.linalg.norm(pts[free] - pts[free[j]], axis=1) >= sep_m
     return np.asarray(out, dtype=np.int64)
+
+
+def repair_waits(
+    candidates: FloatArray,
+    chains: Sequence[Sequence[Sequence[int]]],
+    nodes: Sequence[int],
+    waits: Sequence[int],
+    n: int,
+    sep_m: float,
+    unplanned: bool,
+) -> list[int]:
+    """Up to n candidates where spares wait to repair a primary chain's loss (``spare_points``).
+
+    chains: per target, its chains (primary first; none: not planned); nodes: every relay of the plan;
+    waits: points spares wait at already (counted as covering). With a target unplanned (`unplanned`),
+    spread over the primary relays. With every target planned, a second chain's UAVs are the nearest
+    repair of the relays near them (the assignment gives a primary gap the nearest UAV, a second
+    chain's too), so they count as covering like the waits: the spares go where a primary relay is
+    farthest from both (islands_se_m20: by the one target whose chain no second chain is near).
+    """
+    primary = np.asarray([c for cs in chains if cs for c in cs[0]], dtype=np.int64)
+    second = [] if unplanned else [c for cs in chains for ch in cs[1:] for c in ch]
+    more = spare_points(
+        candidates, np.asarray(list(nodes), dtype=np.int64), n, sep_m,
+        np.asarray(list(waits) + second, dtype=np.int64), primary,
+    )  # fmt: skip
+    return [int(c) for c in more]

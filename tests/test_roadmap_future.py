@@ -89,13 +89,48 @@ def test_spares_wait_on_the_chain_a_moving_target_will_need(mode: tuple[Scenario
     now = [tg[0], tg[1]]
     ahead = [(tg[0] + goes) / 2.0, tg[1]]  # two look-aheads on, T1 is at `goes`
     waits = rm.spare_waits(plan, nodes, len(new) + 2, now, ahead).tolist()
-    assert sorted(waits) == sorted(new)  # every new relay has a spare waiting, and no more
+    assert sorted(waits[: len(new)]) == sorted(new)  # every new relay has a spare waiting, first
+    assert len(waits) == len(new) + 2 and not set(waits[len(new) :]) & set(nodes + new)  # then cover
     one = rm.spare_waits(plan, nodes, 1, now, ahead).tolist()
     far_from = [min(np.linalg.norm(core.points[c] - core.points[v]) for v in plan.chains[0][0]) for c in new]
     assert one == [new[int(np.argmax(far_from))]]
-    off = dataclasses.replace(scn.reconfiguration, roadmap_future_waits=False)
+    off = dataclasses.replace(scn.reconfiguration, roadmap_future_waits=False, roadmap_spare_cover=False)
     rm.scn = dataclasses.replace(scn, reconfiguration=off)
     try:
         assert len(rm.spare_waits(plan, nodes, len(new) + 2, now, ahead)) == 0  # no extension point
+    finally:
+        rm.scn = scn
+
+
+def test_with_every_target_planned_a_spare_waits_where_no_second_chain_is_near(
+    mode: tuple[Scenario, RoadmapMode],
+) -> None:
+    """Six UAVs: T1 gets a second chain, T2 none. One spare waits at the free candidate where the primary
+    relay farthest from every second chain's relay and the spare is nearest (brute force); the second
+    chain's relays count as covering. With ``roadmap_spare_cover`` off it gets no point (stands by)."""
+    scn, rm = mode
+    core = rm.core
+    assert core is not None
+    tg = [np.asarray(t.start_enu_m, dtype=np.float64) for t in scn.targets]
+    plan = core.plan([rm.hop_set(l, p, p) for l, p in enumerate(tg)], 6, redundancy=True)
+    assert all(plan.chains) and len(plan.chains[0]) == 2 and len(plan.chains[1]) == 1
+    nodes = plan.relays
+    got = rm.spare_waits(plan, nodes, 1, tg, tg).tolist()
+    pts = core.points
+    primary = pts[[c for cs in plan.chains for c in cs[0]]]
+    second = pts[[c for cs in plan.chains for ch in cs[1:] for c in ch]]
+    from_second = np.linalg.norm(primary[:, None, :] - second[None, :, :], axis=2).min(axis=1)
+
+    def worst(c: int) -> float:
+        return float(np.minimum(np.linalg.norm(primary - pts[c], axis=1), from_second).max())
+
+    free = [c for c in range(len(pts)) if np.linalg.norm(pts[nodes] - pts[c], axis=1).min() >= core.sep_m]
+    assert len(got) == 1 and got[0] in free
+    assert worst(got[0]) == pytest.approx(min(worst(c) for c in free))
+    assert worst(got[0]) < float(from_second.max())  # the spare is the nearest cover of some relay
+    off = dataclasses.replace(scn.reconfiguration, roadmap_spare_cover=False)
+    rm.scn = dataclasses.replace(scn, reconfiguration=off)
+    try:
+        assert len(rm.spare_waits(plan, nodes, 1, tg, tg)) == 0
     finally:
         rm.scn = scn

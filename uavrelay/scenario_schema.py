@@ -174,6 +174,8 @@ class ReconfigurationSpec:
     roadmap_refine: bool = True  # "roadmap": new slots moved off the lattice to widen their hops' margins
     roadmap_spare_slots: bool = True  # "roadmap": with a target unplanned, spares wait near the relays
     roadmap_future_waits: bool = True  # "roadmap": no extension point: spares wait on the next chain
+    # "roadmap": every target planned: spares wait by the relays no second chain is near (else stand by)
+    roadmap_spare_cover: bool = True
     roadmap_near_chains: bool = True  # "roadmap": a re-planned chain runs near its previous relays
     # "roadmap": a routed chain that still holds is kept against one saving at most this many UAVs per
     # relay it flies to (0: off; ground_station.roadmap_plan rule 2)
