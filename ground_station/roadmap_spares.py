@@ -27,6 +27,8 @@ from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
@@ -119,14 +121,10 @@ def spare_points(
     more = np.zeros(0, dtype=np.int64) if also is None else np.asarray(also, dtype=np.int64)
     targets = pts[used if cover is None or len(cover) == 0 else np.asarray(cover, dtype=np.int64)]
     fixed = pts[np.concatenate([used, more])]
-    d_fixed = np.linalg.norm(pts[:, None, :] - fixed[None, :, :], axis=2).min(axis=1)
+    d_fixed = cKDTree(fixed).query(pts)[0]  # the lattice can hold 10^5 points: no (N, K, 3) array
     free = np.flatnonzero(d_fixed >= sep_m)
-    d = np.linalg.norm(pts[free][:, None, :] - targets[None, :, :], axis=2)  # (F, R)
-    near = (
-        np.linalg.norm(targets[:, None, :] - pts[more][None, :, :], axis=2).min(axis=1)
-        if more.size
-        else np.full(len(targets), np.inf)
-    )
+    d = cdist(pts[free], targets)  # (F, R)
+    near = cdist(targets, pts[more]).min(axis=1) if more.size else np.full(len(targets), np.inf)
     ok = np.ones(len(free), dtype=bool)
     out: list[int] = []
     while len(out) < n and ok.any():
