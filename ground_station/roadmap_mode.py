@@ -276,12 +276,8 @@ class RoadmapMode(ChainMode):
                 nxt = core.future_chain(plan, l, TargetHopSet(far_idx, far_margin))
                 if nxt is not None:
                     waits += future_waits(core.points, nxt, cs[0], taken, core.sep_m, n - len(waits))
-        if len(waits) < n:
-            unplanned = any(not cs for cs in plan.chains)
-            if unplanned or self.scn.reconfiguration.roadmap_spare_cover:
-                waits += repair_waits(
-                    core.points, plan.chains, nodes, waits, n - len(waits), core.sep_m, unplanned
-                )
+        if len(waits) < n and (self.scn.reconfiguration.roadmap_spare_cover or not all(plan.chains)):
+            waits += repair_waits(core.points, plan.chains, nodes, waits, n - len(waits), core.sep_m)
         return np.asarray(waits, dtype=np.int64)
 
     def slot_points(

@@ -121,7 +121,7 @@ def spare_points(
     more = np.zeros(0, dtype=np.int64) if also is None else np.asarray(also, dtype=np.int64)
     targets = pts[used if cover is None or len(cover) == 0 else np.asarray(cover, dtype=np.int64)]
     fixed = pts[np.concatenate([used, more])]
-    d_fixed = cKDTree(fixed).query(pts)[0]  # the lattice can hold 10^5 points: no (N, K, 3) array
+    d_fixed = cKDTree(fixed).query(pts)[0]  # no (N, K, 3) array of candidates × fixed points
     free = np.flatnonzero(d_fixed >= sep_m)
     d = cdist(pts[free], targets)  # (F, R)
     near = cdist(targets, pts[more]).min(axis=1) if more.size else np.full(len(targets), np.inf)
@@ -146,18 +146,18 @@ def repair_waits(
     waits: Sequence[int],
     n: int,
     sep_m: float,
-    unplanned: bool,
 ) -> list[int]:
     """Up to n candidates where spares wait to repair a primary chain's loss (``spare_points``).
 
     chains: per target, its chains (primary first; none: not planned); nodes: every relay of the plan;
-    waits: points spares wait at already (counted as covering). With a target unplanned (`unplanned`),
-    spread over the primary relays. With every target planned, a second chain's UAVs are the nearest
+    waits: points spares wait at already (counted as covering). With a target not planned, spread
+    over the primary relays. With every target planned, a second chain's UAVs are the nearest
     repair of the relays near them (the assignment gives a primary gap the nearest UAV, a second
     chain's too), so they count as covering like the waits: the spares go where a primary relay is
     farthest from both (islands_se_m20: by the one target whose chain no second chain is near).
     """
     primary = np.asarray([c for cs in chains if cs for c in cs[0]], dtype=np.int64)
+    unplanned = any(not cs for cs in chains)
     second = [] if unplanned else [c for cs in chains for ch in cs[1:] for c in ch]
     more = spare_points(
         candidates, np.asarray(list(nodes), dtype=np.int64), n, sep_m,

@@ -86,16 +86,16 @@ def test_a_spare_waits_where_the_chain_s_end_and_the_target_s_next_position_both
 
 def test_with_every_target_planned_the_spare_waits_by_the_chain_no_second_chain_is_near() -> None:
     """T1's chain at the west end has a second chain 600 m off, T2's at the east end none: the spare
-    waits by T2's relays. Spread over all relays (a target unplanned: no second chain counts) it waits
-    in the middle, over a kilometre from both."""
+    waits by T2's relays. With a third target not planned (no second chain counts) it waits in the
+    middle, over a kilometre from T2's relays."""
     pts = np.array([[x, y, 500.0] for x in range(0, 3001, 300) for y in (0.0, 300.0, 600.0)])
     at = {(round(p[0]), round(p[1])): i for i, p in enumerate(pts)}
     t1, t1_second = (at[0, 0], at[300, 0]), (at[0, 600], at[300, 600])
     t2 = (at[2700, 0], at[3000, 0])
     chains = ((t1, t1_second), (t2,))
     nodes = [*t1, *t1_second, *t2]
-    got = repair_waits(pts, chains, nodes, [], 1, 150.0, unplanned=False)
+    got = repair_waits(pts, chains, nodes, [], 1, 150.0)
     assert len(got) == 1 and got[0] not in nodes
     assert max(np.linalg.norm(pts[got[0]] - pts[c]) for c in t2) <= 600.0 + 1e-9
-    spread = repair_waits(pts, chains, nodes, [], 1, 150.0, unplanned=True)
+    spread = repair_waits(pts, (*chains, ()), nodes, [], 1, 150.0)  # a third target not planned
     assert min(np.linalg.norm(pts[spread[0]] - pts[c]) for c in t2) > 1000.0
