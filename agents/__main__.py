@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from agents.homing import RELAY_HOPS, Homing, placed_hops
 from agents.mpc import MpcPlanner, MpcResult
 from agents.problem import LinkGoal, UavState, mpc_settings
 from agents.route import Router
@@ -84,20 +85,45 @@ def holds_slot(scn: Scenario, uav: int, topo: TopologyMsg, tick: Tick) -> bool:
 
 
 def goals_from_topology(
-    scn: Scenario, uav: int, topo: TopologyMsg | None, tick: Tick, model: PathLossModel | None = None
+    scn: Scenario,
+    uav: int,
+    topo: TopologyMsg | None,
+    tick: Tick,
+    model: PathLossModel | None = None,
+    homing: Homing | None = None,
 ) -> list[LinkGoal]:
     """The links this UAV keeps under the topology's paths, peers at their positions in the tick.
 
     A UAV in no path stands by (agents.standby), choosing its hop by model margin when model is given,
     unless the topology gives it a slot: then it has no link goal and flies to that slot (the roadmap
     planner's interim rule, holding at a safe height until its first plan). A UAV near its roadmap
-    slot holds it without link goals (``holds_slot``).
+    slot holds it without link goals (``holds_slot``); with a homing latch, model and mpc.slot_home,
+    a routed UAV farther off whose hop to the base or a placed UAV is broken flies to it too
+    (agents.homing).
     """
     if topo is None or uav not in topo.uavs:
         return []
     base, peers, target = kept_links(topo, uav, scn.mpc.paths)
-    if holds_slot(scn, uav, topo, tick):
-        return []
+    near = holds_slot(scn, uav, topo, tick)
+    goals = [] if near else link_goals(scn, tick, base, peers, target)
+    if homing is not None and scn.mpc.slot_home != "off" and scn.slot_hold_m() > 0:
+        own = tick.state_of(uav)
+        slot = topo.slot_of(uav) if goals and own is not None else None
+        pos = np.asarray(own.pos_enu_m) if own is not None else np.zeros(3)
+        kinds = ("base", "uav", "target") if scn.mpc.slot_home == "all" else RELAY_HOPS
+        hops = placed_hops(goals, topo.slot_of, scn.slot_hold_m(), kinds)
+        slack = scn.mpc.link_margin_db - scn.mpc.slot_home_db  # the goals' limits are margin under
+        if homing.update(slot, near, hops, pos, slack, model):
+            return []
+    if not goals and not near and scn.mpc.standby and topo.slot_of(uav) is None:  # a slot, no path: fly to it
+        goals = standby_goals(scn, uav, topo, tick, model)
+    return goals
+
+
+def link_goals(
+    scn: Scenario, tick: Tick, base: bool, peers: list[tuple[int, bool]], target: int | None
+) -> list[LinkGoal]:
+    """The goals of a UAV's kept links (kept_links), limits lowered by mpc.link_margin_db."""
     margin = scn.mpc.link_margin_db  # plan this far inside each limit, so that fading rarely breaks it
     goals: list[LinkGoal] = []
     if base:
@@ -135,8 +161,6 @@ def goals_from_topology(
                 scn.targets[target].max_loss_db - margin,
             )
         )
-    if not goals and scn.mpc.standby and topo.slot_of(uav) is None:  # a slot and no path: fly to it, hold
-        goals = standby_goals(scn, uav, topo, tick, model)
     return goals
 
 
@@ -209,6 +233,7 @@ def main(argv: list[str] | None = None) -> int:
             cpu_clock=time.thread_time,  # the step's own CPU, next to its wall time (a loaded machine)
         )
         router = Router(world.site.height_bilinear_enu, scn.to_airspace())
+        homing = Homing()  # this UAV's latch: flying to its slot with a hop of its own broken
     cfg = bus_config(args)
     bus = open_bus(cfg, "agents")
     ticks: queue.Queue[Tick] = queue.Queue()
@@ -253,7 +278,10 @@ def main(argv: list[str] | None = None) -> int:
             own = tick.state_of(args.uav)
             assert own is not None
             topo = adopted(tick)
-            goals = goals_from_topology(scn, args.uav, topo, tick, world.model)
+            was = homing.slot_enu_m is not None
+            goals = goals_from_topology(scn, args.uav, topo, tick, world.model, homing)
+            if (homing.slot_enu_m is not None) != was:
+                log.info("t=%.0f %s", tick.t_s, "homing to its slot" if not was else "homing ends")
             slot = topo.slot_of(args.uav) if topo is not None and args.uav in topo.uavs else None
             aim = router.aim(np.asarray(own.pos_enu_m, dtype=np.float64), slot, tick.t_s)  # around ridges
             res = planner.step(UavState(np.asarray(own.pos_enu_m), np.asarray(own.vel_mps)), goals, prev, aim)

@@ -9,12 +9,13 @@ from typing import Any
 import numpy as np
 import pytest
 from system_util import ROOT
+from tick_util import tick_at
 
 from agents.__main__ import goals_from_topology
 from ground_station.roadmap_mode import RoadmapFleet, RoadmapMode
 from ground_station.roadmap_plan import RoadmapPlan, TargetHopSet
 from ground_station.roadmap_refine import fade_probability
-from uavrelay.messages import Tick, TopologyMsg
+from uavrelay.messages import TopologyMsg
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
 
@@ -43,19 +44,6 @@ def mode(tmp_path_factory: pytest.TempPathFactory) -> tuple[Scenario, RoadmapMod
 
     rm.model = Counted()  # type: ignore[assignment]
     return scn, rm, calls
-
-
-def _tick(scn: Scenario, pos: dict[int, np.ndarray]) -> Tick:
-    return Tick(
-        k=0,
-        t_s=0.0,
-        live=sorted(pos),
-        states={str(u): {"pos": p.tolist(), "vel": [0.0, 0.0, 0.0]} for u, p in pos.items()},
-        targets_enu_m=[list(t.start_enu_m) for t in scn.targets],
-        measured_db={},
-        final=False,
-        topology_version=0,
-    )
 
 
 def test_a_plan_gives_each_relay_one_uav_and_a_slot_near_its_candidate(
@@ -102,7 +90,7 @@ def test_the_interim_rule_holds_each_uav_at_a_safe_height(
     scn, rm, _ = mode
     low = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) - np.array([0.0, 0.0, 400.0]) for u in scn.uavs}
     rm.held_slots = {}
-    slots = rm.interim(_tick(scn, low), sorted(low))
+    slots = rm.interim(tick_at(scn, low), sorted(low))
     assert sorted(slots) == sorted(low)
     for u, s in slots.items():
         ground = float(rm.site.height_bilinear_enu(np.array([s[0]]), np.array([s[1]]))[0])
@@ -113,7 +101,7 @@ def test_the_interim_rule_holds_each_uav_at_a_safe_height(
 def test_an_agent_with_a_slot_and_no_path_flies_to_it_alone(tmp_path: Path) -> None:
     scn = load_scenario(SCENARIO)
     pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
-    tick = _tick(scn, pos)
+    tick = tick_at(scn, pos)
     common: dict[str, Any] = dict(version=1, t_s=0.0, k=0, reason="interim", base_uavs=[], edges=[])
     common |= dict(target_of={}, paths=[], objective=0.0, unserved=[0, 1], uavs=sorted(pos), pending=[])
     held = TopologyMsg(**common, slots={"1": [0.0, 0.0, 700.0]})
@@ -161,7 +149,7 @@ def test_a_chain_that_lost_a_uav_is_repaired_in_place(mode: tuple[Scenario, Road
 def test_an_agent_near_its_roadmap_slot_holds_it_without_link_goals() -> None:
     scn = load_scenario(SCENARIO)
     pos = {u.id: np.asarray(u.start_enu_m, dtype=np.float64) for u in scn.uavs}
-    tick = _tick(scn, pos)
+    tick = tick_at(scn, pos)
     common: dict[str, Any] = dict(version=1, t_s=0.0, k=0, reason="plan", base_uavs=[1], edges=[])
     common |= dict(target_of={"1": 0}, paths=[[0, [1], 1.0]], objective=0.0, unserved=[1], uavs=sorted(pos))
     near = (pos[1] + np.array([scn.slot_hold_m() - 20.0, 0.0, 0.0])).tolist()

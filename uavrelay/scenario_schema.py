@@ -145,6 +145,11 @@ class MpcSpec:
     # "roadmap": within this of its slot a UAV flies to it without link goals (the slot's hops hold by
     # construction); absent: the roadmap's lattice step; 0: never
     slot_hold_m: float | None = checked(None, ge=0.0)
+    # "roadmap": a routed UAV beyond slot_hold_m with a broken hop drops its link goals and flies to its
+    # slot until within slot_hold_m (agents/homing.py): "relays" counts its hops to the base and to UAVs
+    # at their slots, "all" its target's hop too, "off" none
+    slot_home: str = checked("relays", choices=("off", "relays", "all"))
+    slot_home_db: float = checked(1.5, ge=0.0)  # ... a hop read (model) over its limit less this (dB)
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,100 @@
+"""When a routed UAV on its way to its "roadmap" slot stops keeping its links and flies straight to the slot.
+
+On its way to a slot farther than ``mpc.slot_hold_m``, a relay keeps its link goals (make before
+break: its hops hold while it flies), and the slot only pulls the plan's end weakly
+(``mpc.slot_weight``, agents/qp.py). The link planes are fitted over the reachable box; behind a
+ridge they can point away from every position where a hop holds, and a target's goal drags its end
+relay after the target. The relay then settles short of its slot, or drifts off it, with a hop of its
+own to the base or to a UAV broken while the slot, where every hop holds at the planner's margin, is
+in reach.
+
+The rule (``mpc.slot_home = "relays"``): a routed UAV with a slot, farther than slot_hold_m from it,
+whose hop to the base, or to a chain neighbour within slot_hold_m of its own slot, reads in the
+model at the tick's positions more than its limit less ``mpc.slot_home_db`` homes: it drops its
+link goals and flies to the slot (the router's aim, around ridges). It keeps homing until it is
+within slot_hold_m (where ``holds_slot`` holds it without goals anyway), its slot changes, or it is
+no longer routed. Under ``"relays"`` a broken target hop alone does not make it home: chasing a
+moving target keeps service while the upstream hops hold, and the ground station's re-plan moves
+the slot. ``"all"`` counts the target's hop too; ``"off"`` never homes.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from agents.problem import FloatArray, LinkGoal
+from splat.pathloss import PathLossModel
+
+SAME_SLOT_M = 1.0  # a slot within this of the homed one is the same slot (m)
+RELAY_HOPS = ("base", "uav")  # the hops that count under "relays"
+
+
+def placed_hops(
+    goals: list[LinkGoal],
+    slot_of: Callable[[int], FloatArray | None],
+    hold_m: float,
+    kinds: tuple[str, ...] = RELAY_HOPS,
+) -> list[LinkGoal]:
+    """The goals of these kinds whose other end is where the plan puts it.
+
+    The base and a target always are; a UAV peer is when it is within hold_m of its slot
+    (slot_of(peer), ENU m). A hop to a UAV still flying to its slot breaks for the flight, not for
+    this UAV's place, and the link goals keep what they can of it (make before break).
+    """
+    out = []
+    for g in goals:
+        if g.kind not in kinds:
+            continue
+        if g.kind == "uav":
+            slot = slot_of(g.peer)
+            if slot is None or float(np.linalg.norm(np.asarray(g.peer_pos_enu_m) - slot)) > hold_m:
+                continue
+        out.append(g)
+    return out
+
+
+def hop_broken(goals: list[LinkGoal], pos_enu_m: FloatArray, margin_db: float, model: PathLossModel) -> bool:
+    """True if a goal's model loss from pos (3,) ENU m is over its limit (the goal's plus margin_db, dB)."""
+    if not goals:
+        return False
+    pos = np.asarray(pos_enu_m, dtype=np.float64)
+    peers = np.array([g.peer_pos_enu_m for g in goals], dtype=np.float64)
+    own = np.broadcast_to(pos, peers.shape)
+    tx = np.where(np.array([g.uav_is_tx for g in goals])[:, None], own, peers)
+    rx = np.where(np.array([g.uav_is_tx for g in goals])[:, None], peers, own)
+    limits = np.array([g.max_loss_db + margin_db for g in goals])
+    return bool(np.any(model.loss_db(tx, rx) > limits))
+
+
+@dataclass
+class Homing:
+    """One UAV's homing latch: the slot (3,) ENU m it flies to without link goals, or None."""
+
+    slot_enu_m: FloatArray | None = None
+
+    def update(
+        self,
+        slot_enu_m: FloatArray | None,
+        near: bool,
+        hops: list[LinkGoal],
+        pos_enu_m: FloatArray,
+        margin_db: float,
+        model: PathLossModel | None,
+    ) -> bool:
+        """True if the UAV homes this tick (drops its goals and flies to slot_enu_m).
+
+        slot_enu_m: its slot (None: none, or not routed); near: within slot_hold_m of it; hops: the
+        link goals whose break counts (placed_hops); a hop is broken over its goal's limit plus
+        margin_db (dB); model: the path-loss model (None: never).
+        """
+        if slot_enu_m is None or near or model is None:
+            self.slot_enu_m = None
+            return False
+        slot = np.asarray(slot_enu_m, dtype=np.float64)
+        if self.slot_enu_m is not None and np.allclose(self.slot_enu_m, slot, atol=SAME_SLOT_M):
+            return True
+        self.slot_enu_m = slot if hop_broken(hops, pos_enu_m, margin_db, model) else None
+        return self.slot_enu_m is not None
