@@ -111,7 +111,7 @@ def goals_from_topology(
         slot = topo.slot_of(uav) if goals and own is not None else None
         pos = np.asarray(own.pos_enu_m) if own is not None else np.zeros(3)
         kinds = ("base", "uav", "target") if scn.mpc.slot_home == "all" else RELAY_HOPS
-        hops = placed_hops(goals, topo.slot_of, scn.slot_hold_m(), kinds)
+        hops = placed_hops(goals, lambda peer: holds_slot(scn, peer, topo, tick), kinds)
         slack = scn.mpc.link_margin_db - scn.mpc.slot_home_db  # the goals' limits are margin under
         if homing.update(slot, near, hops, pos, slack, model):
             return []

@@ -33,27 +33,15 @@ RELAY_HOPS = ("base", "uav")  # the hops that count under "relays"
 
 
 def placed_hops(
-    goals: list[LinkGoal],
-    slot_of: Callable[[int], FloatArray | None],
-    hold_m: float,
-    kinds: tuple[str, ...] = RELAY_HOPS,
+    goals: list[LinkGoal], placed: Callable[[int], bool], kinds: tuple[str, ...] = RELAY_HOPS
 ) -> list[LinkGoal]:
     """The goals of these kinds whose other end is where the plan puts it.
 
-    The base and a target always are; a UAV peer is when it is within hold_m of its slot
-    (slot_of(peer), ENU m). A hop to a UAV still flying to its slot breaks for the flight, not for
-    this UAV's place, and the link goals keep what they can of it (make before break).
+    The base and a target always are; a UAV peer is when placed(peer) (the agent's ``holds_slot``:
+    within slot_hold_m of its slot). A hop to a UAV still flying to its slot breaks for the flight,
+    not for this UAV's place, and the link goals keep what they can of it (make before break).
     """
-    out = []
-    for g in goals:
-        if g.kind not in kinds:
-            continue
-        if g.kind == "uav":
-            slot = slot_of(g.peer)
-            if slot is None or float(np.linalg.norm(np.asarray(g.peer_pos_enu_m) - slot)) > hold_m:
-                continue
-        out.append(g)
-    return out
+    return [g for g in goals if g.kind in kinds and (g.kind != "uav" or placed(g.peer))]
 
 
 def hop_broken(goals: list[LinkGoal], pos_enu_m: FloatArray, margin_db: float, model: PathLossModel) -> bool:
@@ -63,8 +51,8 @@ def hop_broken(goals: list[LinkGoal], pos_enu_m: FloatArray, margin_db: float, m
     pos = np.asarray(pos_enu_m, dtype=np.float64)
     peers = np.array([g.peer_pos_enu_m for g in goals], dtype=np.float64)
     own = np.broadcast_to(pos, peers.shape)
-    tx = np.where(np.array([g.uav_is_tx for g in goals])[:, None], own, peers)
-    rx = np.where(np.array([g.uav_is_tx for g in goals])[:, None], peers, own)
+    tx_is_own = np.array([g.uav_is_tx for g in goals])[:, None]
+    tx, rx = np.where(tx_is_own, own, peers), np.where(tx_is_own, peers, own)
     limits = np.array([g.max_loss_db + margin_db for g in goals])
     return bool(np.any(model.loss_db(tx, rx) > limits))
 

@@ -43,13 +43,10 @@ def test_a_hop_counts_as_broken_over_its_limit_and_to_a_uav_only_at_its_slot() -
     assert hop_broken(_goals(1600.0, 0.0), here, 3.0, model)  # 106 dB > 105
     assert hop_broken(_goals(1400.0, 0.0), here, 1.5, model)  # over the limit less 1.5 dB
     assert not hop_broken(_goals(1000.0, 5000.0)[:1], here, 3.0, model)  # the UAV hop holds
-    at = {2: np.array([1600.0, 0.0, 0.0])}
     goals = _goals(1600.0, 5000.0)
-    assert [g.kind for g in placed_hops(goals, at.get, 300.0)] == ["uav"]  # the target's hop aside
-    assert [g.kind for g in placed_hops(goals, at.get, 300.0, ("uav", "target"))] == ["uav", "target"]
-    away = {2: np.array([2000.0, 0.0, 0.0])}  # the peer 400 m off its slot: flying, not placed
-    assert placed_hops(goals, away.get, 300.0) == []
-    assert placed_hops(goals, {}.get, 300.0) == []  # a peer without a slot is not placed
+    assert [g.kind for g in placed_hops(goals, lambda p: p == 2)] == ["uav"]  # the target's hop aside
+    assert [g.kind for g in placed_hops(goals, lambda p: p == 2, ("uav", "target"))] == ["uav", "target"]
+    assert placed_hops(goals, lambda p: False) == []  # the peer still flying to its slot: not placed
 
 
 def test_the_latch_holds_until_the_uav_is_near_its_slot_or_the_slot_changes() -> None:
