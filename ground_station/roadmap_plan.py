@@ -31,7 +31,7 @@ The rule (``RoadmapCore.plan``):
 from __future__ import annotations
 
 import itertools
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -39,6 +39,7 @@ from scipy.spatial import cKDTree
 from ground_station.roadmap import UNREACHED, HopGraph, neighbours
 from ground_station.roadmap_layers import layered, layered_near, near_cost, towards
 from ground_station.roadmap_pairs import paired
+from ground_station.roadmap_seconds import place_seconds
 from ground_station.roadmap_types import (
     BoolArray,
     Counts,
@@ -334,55 +335,14 @@ class RoadmapCore:
             best = tried[min(range(len(tried)), key=key)]
         st, chains, margins, order = best
         if redundancy:
-            self._seconds(st, hops, fewest, chains, margins, order, previous, others_near(mine))
+            seconds = (st, hops, fewest, chains, margins, order, previous, others_near(mine))
+            place_seconds(self._chain, self._place, *seconds)
         return RoadmapPlan(
             tuple(tuple(c) for c in chains),
             tuple(tuple(m) for m in margins),
             tuple(fewest),
             tuple(order),
         )
-
-    def _seconds(
-        self,
-        st: _State,
-        hops: Sequence[TargetHopSet],
-        fewest: list[int | None],
-        chains: list[list[Nodes]],
-        margins: list[list[float]],
-        order: tuple[int, ...],
-        previous: RoadmapPlan | None,
-        others: Callable[[int], BoolArray | None],
-    ) -> None:
-        """Rule 3: second chains from the UAVs left, placed into `chains` and `margins` in turn.
-
-        Order: targets that had a second chain first (stability), then those whose second chain
-        protects the most primary relays per UAV it takes (len(primary) / len(second), each chain
-        sized alone with the UAVs left), then the cheapest, then the weakest: so a few spares cover
-        as many relays, and targets, as they can rather than one long chain's.
-        """
-        size: dict[int, int] = {}
-        for l in order:
-            if chains[l] and st.left > 0:
-                k = fewest[l]
-                assert k is not None
-                alone = self._chain(st, hops[l], k, old_chain(previous, l, 1), False, others(l))
-                if alone is not None:
-                    size[l] = len(alone[0])
-
-        def key(l: int) -> tuple[bool, float, int, float, int]:
-            n = size[l]
-            return (not old_chain(previous, l, 1), -len(chains[l][0]) / n, n, margins[l][0], l)
-
-        for l in sorted(size, key=key):
-            k = fewest[l]
-            assert k is not None
-            got = None
-            if st.left > 0:
-                got = self._chain(st, hops[l], k, old_chain(previous, l, 1), False, others(l))
-            if got is not None:
-                self._place(st, got[0])
-                chains[l].append(got[0])
-                margins[l].append(got[1])
 
     def _primaries(
         self, order: tuple[int, ...], inp: PlanInputs
