@@ -19,7 +19,7 @@ export UAVRELAY_RUNS ?= $(CURDIR)/runs
 UP_FILE   = $(if $(filter scenarios/paper_scenario1.toml,$(SCENARIO)),docker-compose.yml,build/compose/$(basename $(notdir $(SCENARIO))).yml)
 UP        = $(COMPOSE) -p uavrelay -f $(UP_FILE)
 
-.PHONY: help setup test run creds view bench bench-long bench-corpus bound report lint golden clean wheelhouse image compose up test-compose test-mesh test-m32
+.PHONY: help setup test run creds view bench bench-long bench-corpus bench-heldout bound report lint golden clean wheelhouse image compose up test-compose test-mesh test-m32
 
 help:  ## list the targets
 	@grep -E '^[a-z-]+:.*## ' $(MAKEFILE_LIST) | awk -F':.*## ' '{printf "  %-12s %s\n", $$1, $$2}'
@@ -66,6 +66,10 @@ bench-corpus: $(STAMP)  ## planner and service over the scenario corpus (the ser
 	$(VENV)/bin/uavrelay bound --corpus --out docs/results/bound.json --markdown docs/corpus.md >/dev/null
 	$(VENV)/bin/uavrelay bench planner --corpus --json --out docs/results/planner_corpus.json >/dev/null
 	$(VENV)/bin/uavrelay bench service --corpus --json --runs 5 --first-seed 3 --jobs 2 --out docs/results/service_corpus.json >/dev/null
+
+bench-heldout: $(STAMP)  ## bound and service over the held-out scenarios, never tuned on (two runs at once, about 15 minutes): docs/heldout.md, docs/results/*_heldout.json
+	$(VENV)/bin/uavrelay bound --heldout --out docs/results/bound_heldout.json --markdown docs/heldout.md >/dev/null
+	$(VENV)/bin/uavrelay bench service --heldout --json --runs 5 --jobs 2 --out docs/results/service_heldout.json >/dev/null
 
 report: $(STAMP)  ## write docs/results.md from docs/results/*.json
 	$(VENV)/bin/uavrelay report --results docs/results --out docs/results.md

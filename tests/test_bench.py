@@ -11,6 +11,8 @@ from conftest import require_splat
 from uavrelay.tools.bench.service import with_seed
 from uavrelay.tools.cli import main
 
+ROOT = Path(__file__).resolve().parents[1]
+
 
 def test_propagation_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> None:
     require_splat()
@@ -134,6 +136,26 @@ def test_jobs_below_one_are_refused(capsys: pytest.CaptureFixture[str]) -> None:
 def test_corpus_flag_is_refused_for_other_benches(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "mpc", "--corpus", "--quick"]) == 2
     assert "--corpus is for" in capsys.readouterr().err
+    assert main(["bench", "topology", "--heldout", "--quick"]) == 2
+    assert "--heldout is for" in capsys.readouterr().err
+
+
+def test_service_heldout_bench_runs_a_heldout_scenario_with_its_bound(
+    capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`--heldout` runs scenarios/heldout/ (quick: 60 s of the smallest) with the held-out bound's k_l."""
+    monkeypatch.setenv("UAVRELAY_ROADMAP_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "h.json"
+    assert main(["bench", "service", "--heldout", "--json", "--quick", "--out", str(out)]) == 0
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["bench"] == "service --heldout" and json.loads(out.read_text()) == rep
+    (row,) = rep["results"]
+    bound = json.loads((ROOT / "docs" / "results" / "bound_heldout.json").read_text())
+    (brow,) = [r for r in bound["results"] if r["case"].startswith("canyon_sw_m8 @") and "targets" in r]
+    assert row["case"] == "canyon_sw_m8/seed 1" and row["targets"] == ["T1", "T2", "T3"]
+    assert row["bound_k"] == [t["k"] for t in brow["targets"]]
+    assert row["fleet_short"] == brow["fleet_short"]["must_drop"]
+    assert row["duration_s"] == 60.0 and row["planner_relays"] is not None
 
 
 def test_acl_bench_times_round_trips_through_the_router_with_and_without(

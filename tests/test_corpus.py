@@ -13,9 +13,17 @@ import pytest
 from splat.families import FAMILIES, family_terrain
 from splat.geo import EnuFrame
 from uavrelay.scenario import ScenarioError, load_scenario, parse_scenario
-from uavrelay.tools.bound.corpus import CORPUS_DIR, corpus_files, describe, quadrant, rule_violations
+from uavrelay.tools.bound.corpus import (
+    CORPUS_DIR,
+    HELDOUT_DIR,
+    corpus_files,
+    describe,
+    quadrant,
+    rule_violations,
+)
 
 FILES = corpus_files()
+HELDOUT = corpus_files(HELDOUT_DIR)
 REPO = Path(__file__).resolve().parents[1]
 
 
@@ -35,6 +43,25 @@ def test_every_corpus_scenario_loads_and_keeps_the_rules(path: Path) -> None:
     scn = load_scenario(path)
     assert rule_violations(scn) == []
     assert scn.name == path.stem and path.read_text().startswith("# Corpus scenario")
+
+
+@pytest.mark.parametrize("path", HELDOUT, ids=[p.stem for p in HELDOUT])
+def test_every_heldout_scenario_keeps_the_rules_on_a_terrain_the_corpus_has_not(path: Path) -> None:
+    scn = load_scenario(path)
+    assert rule_violations(scn) == []
+    assert scn.name == path.stem and path.read_text().startswith("# Held-out scenario")
+    corpus = [load_scenario(p) for p in FILES]
+    assert scn.terrain.spec not in {c.terrain.spec for c in corpus}
+    assert scn.name not in {c.name for c in corpus}
+    places = {(c.origin.lat_deg, c.origin.lon_deg) for c in corpus}
+    assert (scn.origin.lat_deg, scn.origin.lon_deg) not in places
+
+
+def test_heldout_scenarios_span_families_and_quadrants() -> None:
+    scns = [load_scenario(p) for p in HELDOUT]
+    assert len(scns) >= 4 and {describe(s)["family"] for s in scns} == set(FAMILIES)
+    assert len({quadrant(s) for s in scns}) >= 3
+    assert any(any(any(t.velocity_enu_mps) for t in s.targets) for s in scns)
 
 
 def test_paper_scenarios_are_not_corpus_scenarios() -> None:

@@ -49,6 +49,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--quick", action="store_true", help="tiny sizes: checks the plumbing, not the speed")
     p.add_argument("--out", type=Path, default=None, help="also write the JSON report to this file (whole)")
     p.add_argument("--corpus", action="store_true", help="planner, service: over scenarios/corpus (roadmap)")
+    p.add_argument(
+        "--heldout", action="store_true", help="planner, service: as --corpus over scenarios/heldout"
+    )
     p.add_argument("--scenario", action="append", default=None, help="with --corpus: only this one (repeat)")
     p.add_argument("--no-acl", action="store_true", help="run: the processes without access control")
     p.add_argument(
@@ -73,16 +76,19 @@ def main(args: argparse.Namespace) -> int:
     if args.jobs < 1:
         print(f"uavrelay bench: --jobs must be at least 1, got {args.jobs}", file=sys.stderr)
         return 2
-    if args.corpus:
+    if args.corpus or args.heldout:
         if args.name not in CORPUS_BENCHES:
-            print(f"uavrelay bench: --corpus is for {', '.join(sorted(CORPUS_BENCHES))}", file=sys.stderr)
+            flag = "--corpus" if args.corpus else "--heldout"
+            print(f"uavrelay bench: {flag} is for {', '.join(sorted(CORPUS_BENCHES))}", file=sys.stderr)
             return 2
         fn = CORPUS_BENCHES[args.name]
         extra["names"] = args.scenario
+        extra["heldout"] = bool(args.heldout)
         if args.name == "service":
             extra["jobs"] = args.jobs
     results = fn(runs=args.runs, quick=args.quick, **extra)
-    name = args.name + (" --corpus" if args.corpus else "") + (" --long" if extra.get("long") else "")
+    corpus = " --corpus" if args.corpus and not args.heldout else (" --heldout" if args.heldout else "")
+    name = args.name + corpus + (" --long" if extra.get("long") else "")
     rep = report(name, results, quick=bool(args.quick))
     if args.out is not None:
         write_whole(args.out, json.dumps(rep, indent=1) + "\n")

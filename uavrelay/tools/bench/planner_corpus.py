@@ -35,6 +35,7 @@ from uavrelay.tools.bench.common import summary
 from world.sim import WorldSim
 
 CORPUS = Path(__file__).resolve().parents[3] / "scenarios" / "corpus"
+HELDOUT = CORPUS.parent / "heldout"  # never tuned on (docs/heldout.md)
 REPLAN_EVERY_S = 60.0
 
 
@@ -44,9 +45,9 @@ def _cpu_s() -> float:
     return own.ru_utime + own.ru_stime + kids.ru_utime + kids.ru_stime
 
 
-def corpus_files(names: list[str] | None = None) -> list[Path]:
-    """The corpus scenario files (all, or those named)."""
-    files = sorted(CORPUS.glob("*.toml"))
+def corpus_files(names: list[str] | None = None, folder: Path = CORPUS) -> list[Path]:
+    """The corpus scenario files (all, or those named; of another folder, e.g. scenarios/heldout/)."""
+    files = sorted(folder.glob("*.toml"))
     return [f for f in files if names is None or f.stem in names]
 
 
@@ -99,10 +100,19 @@ def replans(scn: Scenario, mode: RoadmapMode, plan: RoadmapFleet, sim: WorldSim)
 
 
 def run(
-    runs: int = 3, quick: bool = False, names: list[str] | None = None, cold: bool = True
+    runs: int = 3,
+    quick: bool = False,
+    names: list[str] | None = None,
+    cold: bool = True,
+    heldout: bool = False,
 ) -> list[dict[str, Any]]:
-    """Rows per corpus scenario: first plan cold and warm (s), re-plan p95 (s), the plan's figures."""
-    files = corpus_files(names if names is not None else (["ridges_ne_m4"] if quick else None))
+    """Rows per corpus scenario: first plan cold and warm (s), re-plan p95 (s), the plan's figures.
+
+    heldout: the scenarios of scenarios/heldout/ instead (quick: the smallest of them).
+    """
+    small = ["canyon_sw_m8"] if heldout else ["ridges_ne_m4"]
+    want = names if names is not None else (small if quick else None)
+    files = corpus_files(want, HELDOUT if heldout else CORPUS)
     results: list[dict[str, Any]] = []
     for f in files:
         scn = roadmap_scenario(f)

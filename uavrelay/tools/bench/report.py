@@ -71,7 +71,7 @@ def render(results_dir: Path) -> str:
         name = str(rep["bench"])
         if name.startswith("scale"):  # pivoted by fleet size (scale_report)
             parts.append(render_scale(rep, f.name))
-        elif name == "service --corpus":  # the goals counted, then per target (service_report)
+        elif name in ("service --corpus", "service --heldout"):  # the goals counted, per target
             parts.append(render_service_corpus(rep, f.name))
         else:
             parts.append(render_bench(rep, f.name))

@@ -33,7 +33,10 @@ from uavrelay.tools.launcher import run as launch_run
 ROOT = Path(__file__).resolve().parents[3]
 CORPUS = ROOT / "scenarios" / "corpus"
 BOUND = ROOT / "docs" / "results" / "bound.json"
+HELDOUT = ROOT / "scenarios" / "heldout"  # never tuned on (docs/heldout.md)
+HELDOUT_BOUND = ROOT / "docs" / "results" / "bound_heldout.json"
 QUICK = ("ridges_ne_m4",)
+HELDOUT_QUICK = ("canyon_sw_m8",)  # the smallest held-out scenario
 _NOTE = re.compile(r"roadmap: relays (\[[^\]]*\]), fewest (\[[^\]]*\])")
 
 
@@ -48,27 +51,27 @@ def with_roadmap(text: str) -> str:
     return text.rstrip("\n") + '\n\n[reconfiguration]\nplanner = "roadmap"\n'
 
 
-def bound_k() -> dict[str, list[int | None]]:
-    """Per scenario, the bound's k_l per target (empty without docs/results/bound.json)."""
-    return {name: [t.get("k") for t in r["targets"]] for name, r in _bound_rows().items()}
+def bound_k(path: Path = BOUND) -> dict[str, list[int | None]]:
+    """Per scenario, the bound's k_l per target (empty without the bound report, `uavrelay bound`)."""
+    return {name: [t.get("k") for t in r["targets"]] for name, r in _bound_rows(path).items()}
 
 
-def bound_must_drop() -> dict[str, int]:
+def bound_must_drop(path: Path = BOUND) -> dict[str, int]:
     """Per scenario, the targets the bound proves the fleet must leave unserved at once (fleet short)."""
     return {
         name: int(r["fleet_short"]["must_drop"])
-        for name, r in _bound_rows().items()
+        for name, r in _bound_rows(path).items()
         if isinstance(r.get("fleet_short"), dict)
     }
 
 
-def _bound_rows() -> dict[str, dict[str, Any]]:
-    """docs/results/bound.json's per-scenario rows by scenario name (empty without the file)."""
-    if not BOUND.is_file():
+def _bound_rows(path: Path) -> dict[str, dict[str, Any]]:
+    """The bound report's per-scenario rows by scenario name (empty without the file)."""
+    if not path.is_file():
         return {}
     return {
         r["case"].split(" @")[0]: r
-        for r in json.loads(BOUND.read_text()).get("results", [])
+        for r in json.loads(path.read_text()).get("results", [])
         if isinstance(r.get("targets"), list) and "@" in r.get("case", "")
     }
 
@@ -201,17 +204,20 @@ def run(
     first_seed: int = 1,
     names: list[str] | None = None,
     jobs: int = 1,
+    heldout: bool = False,
 ) -> list[dict[str, Any]]:
     """One row per scenario and seed (quick: one short run of a small scenario).
 
     jobs: how many runs go at once, each in a process of its own (lockstep runs are the same for a
     seed whatever else runs: the rows do not depend on it, only the wall time of the sweep).
+    heldout: the scenarios of scenarios/heldout/ with their bound (docs/results/bound_heldout.json).
     """
-    files = sorted(CORPUS.glob("*.toml"))
-    want = list(QUICK) if quick and names is None else names
+    files = sorted((HELDOUT if heldout else CORPUS).glob("*.toml"))
+    want = list(HELDOUT_QUICK if heldout else QUICK) if quick and names is None else names
     files = [f for f in files if want is None or f.stem in want]
     seeds = [first_seed] if quick else list(range(first_seed, first_seed + max(1, runs)))
-    kb, drop = bound_k(), bound_must_drop()
+    bound = HELDOUT_BOUND if heldout else BOUND
+    kb, drop = bound_k(bound), bound_must_drop(bound)
     for f in files:
         fill_cache(f)
     cases = [

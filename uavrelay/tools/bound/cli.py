@@ -2,6 +2,7 @@
 
 uavrelay bound SCENARIO.toml [--step-m 300] [--margin-sigma 2] [--json] [--cache DIR]
 uavrelay bound --corpus [--json --out docs/results/bound.json] [--markdown docs/corpus.md]
+uavrelay bound --heldout [--out docs/results/bound_heldout.json] [--markdown docs/heldout.md]
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from splat.errors import TerrainError
 from uavrelay.scenario import Scenario, ScenarioError, load_scenario
 from uavrelay.tools.bench.common import report, summary, write_whole
 from uavrelay.tools.bound.compute import BoundOptions, scenario_bound
-from uavrelay.tools.bound.corpus import CORPUS_DIR, bound_table, corpus_files, corpus_table
+from uavrelay.tools.bound.corpus import CORPUS_DIR, HELDOUT_DIR, bound_table, corpus_files, corpus_table
 
 DEFAULT_CACHE = Path.home() / ".cache" / "uavrelay" / "roadmap"
 
@@ -51,11 +52,33 @@ decides which ([planner.md](planner.md), "Priority"). See
 {bound}
 """
 
+HELDOUT_PAGE = """# Held-out scenarios
+
+The scenarios under `scenarios/heldout/` follow the corpus's rules ([corpus.md](corpus.md)) on
+terrain seeds, places, fleet sizes, UAV speeds, ceilings, shadowing and link limits that no scenario
+of the corpus has. They were written once and not run until every default of the planner and the
+MPC was chosen; nothing is tuned on them: `uavrelay bench service --heldout` measures what a user's
+own scenario would get ([planner.md](planner.md#held-out-scenarios)). Made by `{command}`; do not
+edit by hand.
+
+## The scenarios
+
+{corpus}
+
+## The placement bound
+
+As for the corpus ([corpus.md](corpus.md#the-placement-bound)): lattice step {step:g} m, hops at
+2σ. Servable targets: **{servable} of {total} ({share:.0f} %)**.
+
+{bound}
+"""
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """Flags of `uavrelay bound`."""
     p.add_argument("scenarios", nargs="*", type=Path, help="scenario TOML files")
     p.add_argument("--corpus", action="store_true", help=f"every scenario in {CORPUS_DIR}")
+    p.add_argument("--heldout", action="store_true", help=f"every scenario in {HELDOUT_DIR}")
     p.add_argument("--step-m", type=float, default=300.0, help="lattice step in x and y, m (<= 400)")
     p.add_argument("--margin-sigma", type=float, default=2.0, help="hop margin in shadowing σ")
     p.add_argument("--track-step-s", type=float, default=60.0, help="sampling of a moving target's track")
@@ -100,8 +123,9 @@ def _share(results: list[dict[str, Any]]) -> tuple[int, int]:
 def run(args: argparse.Namespace) -> int:
     """Compute and print the bound of the scenarios; 2 with one error line on bad input."""
     paths = list(args.scenarios) + (corpus_files() if args.corpus else [])
+    paths += corpus_files(HELDOUT_DIR) if args.heldout else []
     if not paths:
-        raise ValueError("give scenario files or --corpus")
+        raise ValueError("give scenario files, --corpus or --heldout")
     scns: list[Scenario] = [load_scenario(p) for p in paths]
     opts = BoundOptions(
         args.step_m,
@@ -154,9 +178,10 @@ def run(args: argparse.Namespace) -> int:
     if args.out is not None:
         write_whole(args.out, text + "\n")
     if args.markdown is not None:
-        cmd = "uavrelay bound " + ("--corpus" if args.corpus else " ".join(map(str, args.scenarios)))
+        flags = [f for f, on in (("--corpus", args.corpus), ("--heldout", args.heldout)) if on]
+        cmd = "uavrelay bound " + " ".join(flags or map(str, args.scenarios))
         cmd += f" --markdown {args.markdown}"
-        page = PAGE.format(
+        page = (HELDOUT_PAGE if args.heldout and not args.corpus else PAGE).format(
             command=cmd,
             corpus=corpus_table(scns),
             bound=bound_table(results),

@@ -16,6 +16,8 @@ from splat.families import is_family_spec, parse_family_spec
 from uavrelay.scenario import Scenario
 
 CORPUS_DIR = Path(__file__).resolve().parents[3] / "scenarios" / "corpus"
+# scenarios under the same rules, written once and never tuned on (docs/heldout.md)
+HELDOUT_DIR = CORPUS_DIR.parent / "heldout"
 FLEET_RANGE = (4, 32)
 TARGET_RANGE = (2, 6)
 DISTANCE_RANGE_M = (3000.0, 10000.0)
