@@ -55,8 +55,9 @@ decides which ([planner.md](planner.md), "Priority"). See
 HELDOUT_PAGE = """# Held-out scenarios
 
 The scenarios under `scenarios/heldout/` follow the corpus's rules ([corpus.md](corpus.md)) on
-terrain seeds, places, fleet sizes, UAV speeds, ceilings, shadowing and link limits that no scenario
-of the corpus has. They were written once and not run until every default of the planner and the
+terrain seeds and places that no scenario of the corpus has, some with settings it lacks (UAVs at
+22 and 28 m/s, a 550 m ceiling over islands, a UAV hop limit of 106 dB, fleets of 18 and 30). They
+were written once and not run until every default of the planner and the
 MPC was chosen; nothing is tuned on them: `uavrelay bench service --heldout` measures what a user's
 own scenario would get ([planner.md](planner.md#held-out-scenarios)). Made by `{command}`; do not
 edit by hand.
