@@ -13,7 +13,7 @@ import time
 
 import numpy as np
 
-from agents.homing import RELAY_HOPS, Homing, placed_hops
+from agents.homing import RELAY_HOPS, Homing, TargetRule, placed_hops
 from agents.mpc import MpcPlanner, MpcResult
 from agents.problem import LinkGoal, UavState, mpc_settings
 from agents.route import Router
@@ -113,7 +113,10 @@ def goals_from_topology(
         kinds = ("base", "uav", "target") if scn.mpc.slot_home == "all" else RELAY_HOPS
         hops = placed_hops(goals, lambda peer: holds_slot(scn, peer, topo, tick), kinds)
         slack = scn.mpc.link_margin_db - scn.mpc.slot_home_db  # the goals' limits are margin under
-        if homing.update(slot, near, hops, pos, slack, model):
+        tgt = [g for g in goals if g.kind == "target"]
+        timed = scn.mpc.slot_home == "timed"
+        rule = TargetRule(tgt, tick.t_s, scn.mpc.slot_home_target_s) if timed else None
+        if homing.update(slot, near, hops, pos, slack, model, rule):
             return []
     if not goals and not near and scn.mpc.standby and topo.slot_of(uav) is None:  # a slot, no path: fly to it
         goals = standby_goals(scn, uav, topo, tick, model)

@@ -147,9 +147,11 @@ class MpcSpec:
     slot_hold_m: float | None = checked(None, ge=0.0)
     # "roadmap": a routed UAV beyond slot_hold_m with a broken hop drops its link goals and flies to its
     # slot until within slot_hold_m (agents/homing.py): "relays" counts its hops to the base and to UAVs
-    # at their slots, "all" its target's hop too, "off" none
-    slot_home: str = checked("relays", choices=("off", "relays", "all"))
+    # at their slots, "timed" those and its target's hop once broken slot_home_target_s in a row, "all"
+    # all three at once, "off" none
+    slot_home: str = checked("timed", choices=("off", "relays", "timed", "all"))
     slot_home_db: float = checked(1.5, ge=0.0)  # ... a hop read (model) over its limit less this (dB)
+    slot_home_target_s: float = checked(20.0, ge=0.0)  # "timed": the target's hop broken this long (s)
 
 
 @dataclass(frozen=True)
