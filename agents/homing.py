@@ -90,8 +90,9 @@ class Homing:
         slot = np.asarray(slot_enu_m, dtype=np.float64)
         if self.slot_enu_m is not None and np.allclose(self.slot_enu_m, slot, atol=SAME_SLOT_M):
             return True
-        broken = hop_broken(hops, pos_enu_m, margin_db, model)
-        broken = self._target_broken(target, pos_enu_m, margin_db, model) or broken
+        broken = hop_broken(hops, pos_enu_m, margin_db, model) or self._target_broken(
+            target, pos_enu_m, margin_db, model
+        )
         self.slot_enu_m = slot if broken else None
         if broken:
             self.target_broken_since_s = None

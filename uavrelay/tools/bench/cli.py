@@ -87,7 +87,7 @@ def main(args: argparse.Namespace) -> int:
         if args.name == "service":
             extra["jobs"] = args.jobs
     results = fn(runs=args.runs, quick=args.quick, **extra)
-    corpus = " --corpus" if args.corpus and not args.heldout else (" --heldout" if args.heldout else "")
+    corpus = " --heldout" if args.heldout else (" --corpus" if args.corpus else "")
     name = args.name + corpus + (" --long" if extra.get("long") else "")
     rep = report(name, results, quick=bool(args.quick))
     if args.out is not None:

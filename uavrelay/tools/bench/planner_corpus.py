@@ -32,10 +32,10 @@ from uavrelay.loss_pool import LossPool, default_workers
 from uavrelay.runtime import build_world
 from uavrelay.scenario import Scenario, load_scenario
 from uavrelay.tools.bench.common import summary
+from uavrelay.tools.bench.service_corpus import HELDOUT, HELDOUT_QUICK, QUICK
 from world.sim import WorldSim
 
 CORPUS = Path(__file__).resolve().parents[3] / "scenarios" / "corpus"
-HELDOUT = CORPUS.parent / "heldout"  # never tuned on (docs/heldout.md)
 REPLAN_EVERY_S = 60.0
 
 
@@ -110,7 +110,7 @@ def run(
 
     heldout: the scenarios of scenarios/heldout/ instead (quick: the smallest of them).
     """
-    small = ["canyon_sw_m8"] if heldout else ["ridges_ne_m4"]
+    small = list(HELDOUT_QUICK if heldout else QUICK)
     want = names if names is not None else (small if quick else None)
     files = corpus_files(want, HELDOUT if heldout else CORPUS)
     results: list[dict[str, Any]] = []

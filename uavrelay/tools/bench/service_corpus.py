@@ -28,12 +28,13 @@ from typing import Any
 
 from uavrelay.tools.bench.common import summary
 from uavrelay.tools.bench.service import with_seed
+from uavrelay.tools.bound.corpus import HELDOUT_DIR
 from uavrelay.tools.launcher import run as launch_run
 
 ROOT = Path(__file__).resolve().parents[3]
 CORPUS = ROOT / "scenarios" / "corpus"
 BOUND = ROOT / "docs" / "results" / "bound.json"
-HELDOUT = ROOT / "scenarios" / "heldout"  # never tuned on (docs/heldout.md)
+HELDOUT = HELDOUT_DIR  # never tuned on (docs/heldout.md)
 HELDOUT_BOUND = ROOT / "docs" / "results" / "bound_heldout.json"
 QUICK = ("ridges_ne_m4",)
 HELDOUT_QUICK = ("canyon_sw_m8",)  # the smallest held-out scenario
