@@ -129,6 +129,19 @@ def sent_until(q: queue.Queue[tuple[str, bytes]], payload: bytes, send: Any) -> 
     raise AssertionError(f"{payload!r} did not arrive within {WAIT_S} s; saw {seen}")
 
 
+READY = b"ready"  # a warm-up payload, sent on an allowed key until its subscriber has it
+
+
+def subscribed(q: queue.Queue[tuple[str, bytes]], put: Any) -> None:
+    """Return once q's subscription is in place at the router: `put(READY)` again until q has it."""
+    sent_until(q, READY, lambda: put(READY))
+
+
+def fresh(seen: list[tuple[str, bytes]]) -> list[tuple[str, bytes]]:
+    """seen without the warm-up copies (a resent READY may arrive after subscribed returned)."""
+    return [item for item in seen if item[1] != READY]
+
+
 def test_a_client_without_or_with_wrong_credentials_is_refused(router: Router) -> None:
     with pytest.raises(zenoh.ZError):
         zenoh.open(raw_config(router.endpoint, None))
@@ -144,18 +157,23 @@ def test_uav3_cannot_publish_uav2s_state_nor_a_topology(router: Router) -> None:
     states = router.inbox("recorder", keys.states(RUN))
     topologies = router.inbox("recorder", keys.topology(RUN))
     rogue = router.session("uav3")
+    gs = router.session("ground_station")
+    subscribed(states, lambda b: rogue.put(keys.state(RUN, 3), b))  # both subscriptions are in place
+    subscribed(topologies, lambda b: gs.put(keys.topology(RUN), b))
     rogue.put(keys.state(RUN, 2), b"rogue state")
     rogue.put(keys.topology(RUN), b"rogue topology")
     rogue.put(keys.state(RUN, 3), b"own state")  # allowed, after the rogue ones on one transport
-    assert until(states, b"own state") == [(keys.state(RUN, 3), b"own state")]
+    assert fresh(until(states, b"own state")) == [(keys.state(RUN, 3), b"own state")]
     router.session("uav2").put(keys.state(RUN, 2), b"uav2 state")  # controls: the right identities
-    router.session("ground_station").put(keys.topology(RUN), b"gs topology")
-    assert until(states, b"uav2 state") == [(keys.state(RUN, 2), b"uav2 state")]
-    assert until(topologies, b"gs topology") == [(keys.topology(RUN), b"gs topology")]
+    gs.put(keys.topology(RUN), b"gs topology")
+    assert fresh(until(states, b"uav2 state")) == [(keys.state(RUN, 2), b"uav2 state")]
+    assert fresh(until(topologies, b"gs topology")) == [(keys.topology(RUN), b"gs topology")]
 
 
 def test_only_the_world_publishes_ticks(router: Router) -> None:
     ticks = router.inbox("uav1", keys.tick(RUN))
+    world = router.session("world")
+    subscribed(ticks, lambda b: world.put(keys.tick(RUN), b))  # uav1 hears ticks from here on
     controls = {  # a key each rogue may put on, which the world reads
         "ground_station": keys.gs_ack(RUN),
         "uav2": keys.state(RUN, 2),
@@ -164,22 +182,27 @@ def test_only_the_world_publishes_ticks(router: Router) -> None:
     for role, key in controls.items():
         seen_by_world = router.inbox("world", key)
         rogue = router.session(role)
-        rogue.put(keys.tick(RUN), f"{role} tick".encode())
-        rogue.put(key, f"{role} control".encode())  # once it is through, the rogue tick was routed
-        until(seen_by_world, f"{role} control".encode())
-    router.session("world").put(keys.tick(RUN), b"world tick")  # the control: after them to uav1
-    assert until(ticks, b"world tick") == [(keys.tick(RUN), b"world tick")]
+
+        def rogue_then_control(rogue: zenoh.Session = rogue, role: str = role, key: str = key) -> None:
+            rogue.put(keys.tick(RUN), f"{role} tick".encode())
+            rogue.put(key, f"{role} control".encode())  # once it is through, the rogue tick was routed
+
+        sent_until(seen_by_world, f"{role} control".encode(), rogue_then_control)
+    world.put(keys.tick(RUN), b"world tick")  # the control: after them to uav1
+    assert fresh(until(ticks, b"world tick")) == [(keys.tick(RUN), b"world tick")]
 
 
 def test_each_process_publishes_events_only_under_its_own_key(router: Router) -> None:
     events = router.inbox("recorder", keys.events_any(RUN))
+    world = router.session("world")
+    subscribed(events, lambda b: world.put(keys.event(RUN), b))
     for role, own in (("ground_station", keys.gs_event(RUN)), ("launcher", keys.launcher_event(RUN))):
         rogue = router.session(role)
         rogue.put(keys.event(RUN), f"{role} world event".encode())  # the world's key: refused
         rogue.put(own, f"{role} event".encode())  # its own key, after it on one transport: through
-        assert until(events, f"{role} event".encode()) == [(own, f"{role} event".encode())]
-    router.session("world").put(keys.event(RUN), b"world event")  # the control: the world's own
-    assert until(events, b"world event") == [(keys.event(RUN), b"world event")]
+        assert fresh(until(events, f"{role} event".encode())) == [(own, f"{role} event".encode())]
+    world.put(keys.event(RUN), b"world event")  # the control: the world's own
+    assert fresh(until(events, b"world event")) == [(keys.event(RUN), b"world event")]
 
 
 def test_a_subscription_outside_the_role_receives_nothing(router: Router) -> None:
@@ -235,13 +258,16 @@ def test_a_topology_store_answers_only_under_its_own_key(router: Router) -> None
 
     router.keep.append(rogue.declare_queryable(store(RUN, 2), answer_as(store(RUN, 2))))  # not its key
     router.keep.append(rogue.declare_queryable(store(RUN, 3), answer_as(store(RUN, 2))))  # lying reply
-    replies = list(router.session("ground_station").get(store(RUN, "*"), timeout=5.0))
-    assert [r.ok for r in replies if r.ok is not None] == []
     router.keep.append(rogue.declare_queryable(store(RUN, 3) + "", answer_as(store(RUN, 3))))  # control
-    oks = [r.ok for r in router.session("ground_station").get(store(RUN, "*"), timeout=5.0) if r.ok]
-    assert [(str(s.key_expr), s.payload.to_bytes()) for s in oks] == [
-        (store(RUN, 3), b"from uav3 as " + store(RUN, 3).encode())
-    ]
+    gs = router.session("ground_station")
+    control = (store(RUN, 3), b"from uav3 as " + store(RUN, 3).encode())
+    deadline = time.monotonic() + WAIT_S
+    while True:  # ask until the control answers: declared last on one session, the others are in place
+        oks = [r.ok for r in gs.get(store(RUN, "*"), timeout=2.0) if r.ok is not None]
+        got = [(str(s.key_expr), s.payload.to_bytes()) for s in oks]
+        if control in got or time.monotonic() > deadline:
+            break
+    assert got == [control]
 
 
 def test_every_key_of_keys_py_has_a_rule() -> None:

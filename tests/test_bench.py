@@ -18,7 +18,7 @@ def test_propagation_bench_json_schema(capsys: pytest.CaptureFixture[str]) -> No
     require_splat()
     assert main(["bench", "propagation", "--json", "--quick", "--runs", "2"]) == 0
     rep = json.loads(capsys.readouterr().out)
-    assert rep["bench"] == "propagation" and rep["python"] and rep["cpu"]
+    assert rep["bench"] == "propagation" and rep["python"] and rep["cpu"] and rep["reference_s"] > 0
     cases = {r["case"]: r for r in rep["results"]}
     assert {"itm/batch=1", "itm/batch=100", "splat", "itm/batch=10 vs splat", "itm/2000 links"} <= set(cases)
     for r in rep["results"]:

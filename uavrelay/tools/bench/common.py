@@ -87,12 +87,45 @@ def commit_id() -> str:
     return head + ("-dirty" if dirty else "")
 
 
+def _reference_work() -> int:
+    """A fixed CPU workload like the planner's: breadth-first search over a 150 × 150 grid in pure
+    Python from each of 4 corners, then a 300 × 300 float64 matrix product; returns a checksum."""
+    n = 150
+    total = 0
+    for start in (0, n - 1, n * (n - 1), n * n - 1):
+        dist = [-1] * (n * n)
+        dist[start] = 0
+        frontier = [start]
+        while frontier:
+            nxt = []
+            for c in frontier:
+                r, k = divmod(c, n)
+                for rr, kk in ((r - 1, k), (r + 1, k), (r, k - 1), (r, k + 1)):
+                    if 0 <= rr < n and 0 <= kk < n and dist[rr * n + kk] < 0:
+                        dist[rr * n + kk] = dist[c] + 1
+                        nxt.append(rr * n + kk)
+            frontier = nxt
+        total += sum(dist)
+    a = np.arange(300 * 300, dtype=np.float64).reshape(300, 300) / 1e5
+    return total + int((a @ a).sum()) % 7
+
+
+def reference_s(runs: int = 5) -> float:
+    """Median wall seconds of the fixed reference workload (`_reference_work`), measured now.
+
+    Every report carries it so that figures from machines of other speeds can be compared: a
+    figure divided by its report's reference_s is in units of the reference."""
+    return float(np.median(time_runs(_reference_work, runs)))
+
+
 def report(bench: str, results: list[dict[str, Any]], **extra: Any) -> dict[str, Any]:
-    """The whole JSON object one `uavrelay bench NAME --json` prints (with CPU, date and commit)."""
+    """The whole JSON object one `uavrelay bench NAME --json` prints (with CPU, date and commit, and
+    reference_s: the seconds of a fixed workload on this machine, measured at the end of the run)."""
     return {
         "bench": bench,
         "python": platform.python_version(),
         "cpu": cpu_name(),
+        "reference_s": round(reference_s(), 4),
         "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d"),
         "commit": commit_id(),
         **extra,

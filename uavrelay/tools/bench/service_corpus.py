@@ -147,7 +147,7 @@ def run_one(path: Path, seed: int, duration: float | None = None) -> dict[str, A
         scn = Path(d) / path.name
         scn.write_text(with_roadmap(with_seed(path.read_text(), seed)))
         out = Path(d) / "run"
-        if launch_run(scn, out, "lockstep", None, duration, quiet=True, recording=False) != 0:
+        if launch_run(scn, out, "lockstep", None, duration, quiet=True, recording=False, figures=False) != 0:
             raise RuntimeError(f"{path.stem} seed {seed} failed (logs were in {out / 'logs'})")
         summ = dict(json.loads((out / "summary.json").read_text()))
         relays, fewest = planner_figures(summ)
