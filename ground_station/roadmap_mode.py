@@ -136,7 +136,7 @@ class RoadmapMode(ChainMode):
         self.columns = TargetColumns(
             losses.points, lambda tx, rx: self.model.loss_db(tx, rx), [t.max_loss_db for t in tg],
             [self.spec.target_range_m(t.max_loss_db, f_mhz) for t in tg], self.spec.margin_db,
-            rc.roadmap_track_step_m,
+            rc.roadmap_track_step_m, rc.roadmap_target_two_way,
         )  # fmt: skip
         self.ready = True
         return True

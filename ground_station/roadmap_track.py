@@ -1,9 +1,13 @@
 """Target hop sets of the roadmap planner (docs/planner.md): which candidates reach a target, now and on.
 
 Only the candidate → target losses change while the roadmap's static losses stay: per plan, the
-losses from the candidates within a target's range to its position, both ways (a hop holds when
-both directions are within the target's limit less the margin; Longley-Rice is not reciprocal near
-the ground), kept while the target stands still.
+losses from the candidates within a target's range to its position, kept while the target stands
+still. A hop holds when its loss from the candidate to the target is within the target's limit less
+the margin: the world and the agents' link goals take a target hop in that direction (UAV → target),
+and unlike a hop between UAVs, whose direction in the world depends on which UAVs are assigned to
+its ends, it is known when planning. With ``two_way`` (``roadmap_target_two_way``) the other
+direction must hold too, as for a radio whose both directions matter (Longley-Rice is not
+reciprocal near the ground).
 
 A moving target's hop set holds along its track from where it is now (extrapolated from its reports)
 to where it will be ``lookahead_s`` on, sampled every ``roadmap_track_step_m`` (``track_points``).
@@ -56,19 +60,23 @@ class TargetColumns:
         ranges_m: Sequence[float],
         margin_db: float,
         track_step_m: float,
+        two_way: bool = False,
     ) -> None:
         """points: the candidates (N, 3; ENU m); limits_db, ranges_m: per target, its hop's loss limit
-        and the range beyond which no candidate's hop can hold; margin_db: the hops' margin."""
+        and the range beyond which no candidate's hop can hold; margin_db: the hops' margin; two_way:
+        a hop holds only if the target → candidate direction does too."""
         self.points = np.asarray(points, dtype=np.float64)
         self.loss_db = loss_db
         self.limits_db = [float(x) for x in limits_db]
         self.ranges_m = [float(x) for x in ranges_m]
         self.margin_db = float(margin_db)
         self.track_step_m = float(track_step_m)
+        self.two_way = bool(two_way)
         self._hops: dict[tuple[int, tuple[float, ...]], tuple[IntArray, FloatArray]] = {}
 
     def hops(self, l: int, pos: FloatArray) -> tuple[IntArray, FloatArray]:
-        """Candidates whose hop to target l at pos holds at the margin both ways, and their margins (dB)."""
+        """Candidates whose hop to target l at pos holds at the margin (both ways with ``two_way``), and
+        their margins (dB)."""
         key = (l, tuple(np.round(pos, 0)))
         hit = self._hops.get(key)
         if hit is not None:
@@ -78,8 +86,8 @@ class TargetColumns:
         loss = np.zeros(0)
         if near.size:
             loss = np.asarray(self.loss_db(pts[near], np.repeat(pos[None, :], near.size, axis=0)))
-        back = np.flatnonzero(loss <= lim)  # the other way only for those that hold one way
-        if back.size:
+        back = np.flatnonzero(loss <= lim) if self.two_way else np.zeros(0, dtype=np.int64)
+        if back.size:  # the other way only for those that hold one way
             rev = self.loss_db(np.repeat(pos[None, :], back.size, axis=0), pts[near[back]])
             loss[back] = np.maximum(loss[back], np.asarray(rev))
         ok, margin = target_hops(loss, self.limits_db[l], self.margin_db)

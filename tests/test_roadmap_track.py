@@ -30,8 +30,8 @@ def _shadowed(calls: list[int]):  # type: ignore[no-untyped-def]
 POINTS = np.array([[0.0, 1000.0, 500.0], [300.0, 1000.0, 500.0], [600.0, 1000.0, 500.0], [50e3, 0.0, 500.0]])
 
 
-def _columns(step_m: float, calls: list[int]) -> TargetColumns:
-    return TargetColumns(POINTS, _shadowed(calls), [LIMIT_DB], [20e3], MARGIN_DB, step_m)
+def _columns(step_m: float, calls: list[int], two_way: bool = True) -> TargetColumns:
+    return TargetColumns(POINTS, _shadowed(calls), [LIMIT_DB], [20e3], MARGIN_DB, step_m, two_way)
 
 
 def test_track_points_keep_both_ends_and_their_step() -> None:
@@ -64,6 +64,25 @@ def test_a_standing_target_costs_one_column_and_is_cached() -> None:
     again = cols.hop_set(0, p, p)
     assert len(calls) == n and again.idx.tolist() == first.idx.tolist()
     assert 0 not in first.idx.tolist()
+
+
+def test_one_way_a_hop_is_taken_in_the_world_s_direction_only() -> None:
+    """Loss 130 dB from the target at x = 420 m to candidate 1 only (the other way 100.4): one way
+    (the default) candidate 1 holds, on one batched call; with two_way it does not."""
+
+    def loss_db(tx: np.ndarray, rx: np.ndarray) -> np.ndarray:
+        calls.append(len(tx))
+        out = 100.0 + np.linalg.norm(np.asarray(tx) - np.asarray(rx), axis=1) / 1000.0
+        back = np.all(np.isclose(np.asarray(rx), POINTS[1]), axis=1)  # target → candidate 1
+        out[back] = 130.0
+        return out
+
+    p = np.array([420.0, 0.0, 2.0])
+    calls: list[int] = []
+    one = TargetColumns(POINTS, loss_db, [LIMIT_DB], [20e3], MARGIN_DB, 40.0)
+    assert one.hop_set(0, p, p).idx.tolist() == [0, 1, 2] and calls == [3]  # 3 is out of range
+    both = TargetColumns(POINTS, loss_db, [LIMIT_DB], [20e3], MARGIN_DB, 40.0, two_way=True)
+    assert both.hop_set(0, p, p).idx.tolist() == [0, 2]
 
 
 @settings(max_examples=40, deadline=None)

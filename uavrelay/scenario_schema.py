@@ -192,6 +192,8 @@ class ReconfigurationSpec:
     # "roadmap": a moving target's hops hold at points this far apart on its track (0: its two ends)
     roadmap_track_step_m: float = checked(40.0, ge=0.0)
     roadmap_ready_assign: bool = True  # "roadmap": slots → UAVs by when each chain is complete
+    # "roadmap": a target hop holds both ways (false: UAV → target, the world's and the MPC's direction)
+    roadmap_target_two_way: bool = False
 
 
 @dataclass(frozen=True)

@@ -133,6 +133,17 @@ def report(bench: str, results: list[dict[str, Any]], **extra: Any) -> dict[str,
     }
 
 
+def provenance(rep: dict[str, Any], source: str) -> str:
+    """A report's provenance line for the results page: file, CPU, Python, date, commit, and the
+    reference workload's seconds when the report has them (``reference_s``)."""
+    ref = rep.get("reference_s")
+    return (
+        f"`{source}`: {rep.get('cpu', 'unknown CPU')}, Python {rep.get('python', '?')}, "
+        f"{rep.get('date', 'undated')}, commit `{rep.get('commit', 'unknown')}`"
+        + (f", reference workload {ref:.4g} s" if isinstance(ref, int | float) else "")
+    )
+
+
 def write_whole(path: Path, text: str) -> None:
     """Write text to path through a temporary file in the same folder: whole or not at all."""
     path.parent.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from uavrelay.tools.bench.common import write_whole
+from uavrelay.tools.bench.common import provenance, write_whole
 from uavrelay.tools.bench.scale_report import render_scale
 from uavrelay.tools.bench.service_report import render_service_corpus
 
@@ -41,10 +41,7 @@ def _num(x: Any) -> str:
 def render_bench(rep: dict[str, Any], source: str) -> str:
     """One benchmark's section: its provenance line and a table of its result rows."""
     title = rep["bench"] + (" (quick sizes: plumbing, not figures)" if rep.get("quick") else "")
-    prov = (
-        f"`{source}`: {rep.get('cpu', 'unknown CPU')}, Python {rep.get('python', '?')}, "
-        f"{rep.get('date', 'undated')}, commit `{rep.get('commit', 'unknown')}`"
-    )
+    prov = provenance(rep, source)
     lines = [f"## {title}", "", prov, ""]
     lines.append("| case | metric | unit | median | min | max | p95 | p99 | runs |")
     lines.append("|---|---|---|---|---|---|---|---|---|")

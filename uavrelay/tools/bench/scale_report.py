@@ -11,6 +11,8 @@ from __future__ import annotations
 import re
 from typing import Any
 
+from uavrelay.tools.bench.common import provenance
+
 KINDS = ("agent", "agent main threads", "agent (each)", "world", "ground_station", "recorder", "router")
 
 
@@ -92,9 +94,8 @@ def render_scale(rep: dict[str, Any], source: str) -> str:
     load = max((a[0] for run in loads if run for a in run), default=None)
     title = rep["bench"] + (" (quick sizes: plumbing, not figures)" if rep.get("quick") else "")
     prov = (
-        f"`{source}`: {rep.get('cpu', 'unknown CPU')}, Python {rep.get('python', '?')}, "
-        f"{rep.get('date', 'undated')}, commit `{rep.get('commit', 'unknown')}`; highest 1-min load "
-        f"average at a run's start {_fmt(load)} (other work's cores are in the table)"
+        provenance(rep, source) + f"; highest 1-min load average at a run's start {_fmt(load)} "
+        "(other work's cores are in the table)"
     )
     lines = [f"## {title}", "", prov, ""]
     lines += ["Medians (lockstep: wall/sim s median [min–max]); cores = CPU seconds per wall second.", ""]

@@ -18,6 +18,8 @@ from __future__ import annotations
 
 from typing import Any
 
+from uavrelay.tools.bench.common import provenance
+
 SERVED_GOAL = 0.9
 FIRST_GOAL = 1.5
 REPAIR_S = (15.0, 60.0)
@@ -78,10 +80,7 @@ def goal_counts(rows: list[dict[str, Any]], fleet_short: bool = False) -> dict[s
 def render_service_corpus(rep: dict[str, Any], source: str) -> str:
     """The section: provenance, the goals met over the corpus, then one line per scenario, seed, target."""
     rows = list(rep.get("results", []))
-    prov = (
-        f"`{source}`: {rep.get('cpu', 'unknown CPU')}, Python {rep.get('python', '?')}, "
-        f"{rep.get('date', 'undated')}, commit `{rep.get('commit', 'unknown')}`"
-    )
+    prov = provenance(rep, source)
     seeds = sorted({r.get("seed") for r in rows if r.get("seed") is not None})
     c, cs = goal_counts(rows), goal_counts(rows, fleet_short=True)
     n, ns = c["servable"], cs["servable"]
