@@ -2,12 +2,13 @@
 
 Only the candidate → target losses change while the roadmap's static losses stay: per plan, the
 losses from the candidates within a target's range to its position, kept while the target stands
-still. A hop holds when its loss from the candidate to the target is within the target's limit less
-the margin: the world and the agents' link goals take a target hop in that direction (UAV → target),
-and unlike a hop between UAVs, whose direction in the world depends on which UAVs are assigned to
-its ends, it is known when planning. With ``two_way`` (``roadmap_target_two_way``) the other
-direction must hold too, as for a radio whose both directions matter (Longley-Rice is not
-reciprocal near the ground).
+still. With ``two_way`` (``roadmap_target_two_way``, the default) a hop holds when both directions
+are within the target's limit less the margin (Longley-Rice is not reciprocal near the ground);
+without, when the candidate → target direction is, the one the world and the agents' link goals
+take. The world's direction alone admits more end relays, but over the corpus it served worse
+(docs/planner.md item 28): a hop whose other direction is over its limit passes near the terrain,
+and its loss in the world's direction then changes steeply with a few metres of the UAV's or the
+target's position.
 
 A moving target's hop set holds along its track from where it is now (extrapolated from its reports)
 to where it will be ``lookahead_s`` on, sampled every ``roadmap_track_step_m`` (``track_points``).
@@ -60,7 +61,7 @@ class TargetColumns:
         ranges_m: Sequence[float],
         margin_db: float,
         track_step_m: float,
-        two_way: bool = False,
+        two_way: bool = True,
     ) -> None:
         """points: the candidates (N, 3; ENU m); limits_db, ranges_m: per target, its hop's loss limit
         and the range beyond which no candidate's hop can hold; margin_db: the hops' margin; two_way:

@@ -68,7 +68,7 @@ def test_a_standing_target_costs_one_column_and_is_cached() -> None:
 
 def test_one_way_a_hop_is_taken_in_the_world_s_direction_only() -> None:
     """Loss 130 dB from the target at x = 420 m to candidate 1 only (the other way 100.4): one way
-    (the default) candidate 1 holds, on one batched call; with two_way it does not."""
+    candidate 1 holds, on one batched call; both ways (the default) it does not."""
 
     def loss_db(tx: np.ndarray, rx: np.ndarray) -> np.ndarray:
         calls.append(len(tx))
@@ -79,9 +79,9 @@ def test_one_way_a_hop_is_taken_in_the_world_s_direction_only() -> None:
 
     p = np.array([420.0, 0.0, 2.0])
     calls: list[int] = []
-    one = TargetColumns(POINTS, loss_db, [LIMIT_DB], [20e3], MARGIN_DB, 40.0)
+    one = TargetColumns(POINTS, loss_db, [LIMIT_DB], [20e3], MARGIN_DB, 40.0, two_way=False)
     assert one.hop_set(0, p, p).idx.tolist() == [0, 1, 2] and calls == [3]  # 3 is out of range
-    both = TargetColumns(POINTS, loss_db, [LIMIT_DB], [20e3], MARGIN_DB, 40.0, two_way=True)
+    both = TargetColumns(POINTS, loss_db, [LIMIT_DB], [20e3], MARGIN_DB, 40.0)
     assert both.hop_set(0, p, p).idx.tolist() == [0, 2]
 
 

@@ -192,8 +192,9 @@ class ReconfigurationSpec:
     # "roadmap": a moving target's hops hold at points this far apart on its track (0: its two ends)
     roadmap_track_step_m: float = checked(40.0, ge=0.0)
     roadmap_ready_assign: bool = True  # "roadmap": slots → UAVs by when each chain is complete
-    # "roadmap": a target hop holds both ways (false: UAV → target, the world's and the MPC's direction)
-    roadmap_target_two_way: bool = False
+    # "roadmap": a target hop holds both ways (false: UAV → target only, the world's and the MPC's
+    # direction; docs/planner.md item 28 measures it worse)
+    roadmap_target_two_way: bool = True
 
 
 @dataclass(frozen=True)
