@@ -3,9 +3,13 @@
 The world, not the agent, owns where a UAV is. An agent commands a velocity; the world applies the
 nearest command its limits allow along the way from the previous velocity — first the acceleration
 box |v − v_prev| ≤ T_S Δ (5), componentwise, then the speed set (3)–(4) (square or octagon, and
-|v_z| ≤ v̄_z) by the longest step from v_prev towards that point that stays inside. v_prev is
-always inside both sets (it is the last applied velocity, or hover), so the result is too. A
-command beyond a limit by more than ``COMMAND_TOL_MPS`` is a breach, counted by the metrics.
+|v_z| ≤ v̄_z) by the longest step from v_prev towards that point that stays inside it widened by
+``COMMAND_TOL_MPS``. v_prev is always inside both sets so widened (it is the last applied velocity,
+or hover), so the result is too. A command beyond a limit by more than ``COMMAND_TOL_MPS`` is a
+breach, counted by the metrics; one within it is lawful and flown as commanded. (Without the
+widening, a UAV cruising on a face of the speed set whose lawful command — on that face, up to
+rounding — also climbed or turned was held at its previous velocity whenever the rounding put the
+command 1e-15 m/s beyond the face: the step towards it was cut to zero for all three axes.)
 """
 
 from __future__ import annotations
@@ -62,7 +66,7 @@ def apply_command(
     a, b = _faces(limits)
     d = boxed - prev
     ad = a @ d
-    room = np.maximum(b - a @ prev, 0.0)
+    room = np.maximum(b + COMMAND_TOL_MPS - a @ prev, 0.0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         s_face = np.where(ad > 0.0, room / ad, np.inf)
     s = float(s_face.min(initial=np.inf))
