@@ -3,13 +3,14 @@
 The world, not the agent, owns where a UAV is. An agent commands a velocity; the world applies the
 nearest command its limits allow along the way from the previous velocity — first the acceleration
 box |v − v_prev| ≤ T_S Δ (5), componentwise, then the speed set (3)–(4) (square or octagon, and
-|v_z| ≤ v̄_z) by the longest step from v_prev towards that point that stays inside it widened by
-``COMMAND_TOL_MPS``. v_prev is always inside both sets so widened (it is the last applied velocity,
-or hover), so the result is too. A command beyond a limit by more than ``COMMAND_TOL_MPS`` is a
-breach, counted by the metrics; one within it is lawful and flown as commanded. (Without the
-widening, a UAV cruising on a face of the speed set whose lawful command — on that face, up to
-rounding — also climbed or turned was held at its previous velocity whenever the rounding put the
-command 1e-15 m/s beyond the face: the step towards it was cut to zero for all three axes.)
+|v_z| ≤ v̄_z) by the longest step from v_prev towards that point that stays inside the faces it
+is beyond by more than ``COMMAND_TOL_MPS``. A command beyond a limit by more than that is a breach,
+counted by the metrics, and is held to those faces exactly; one within it is lawful and is flown as
+commanded. v_prev is always inside both sets up to that tolerance (it is the last applied velocity,
+or hover), so the result is too. (Were the faces a command is beyond by rounding alone counted, a
+UAV cruising on a face of the speed set whose lawful command, on that face up to rounding, also
+climbed or turned would be held at its previous velocity on all three axes whenever the rounding
+put the command 1e-15 m/s beyond the face: the step towards it cut to zero.)
 """
 
 from __future__ import annotations
@@ -66,9 +67,10 @@ def apply_command(
     a, b = _faces(limits)
     d = boxed - prev
     ad = a @ d
-    room = np.maximum(b + COMMAND_TOL_MPS - a @ prev, 0.0)
+    over = a @ boxed - b > COMMAND_TOL_MPS  # the faces the command is beyond, rounding aside
+    room = np.maximum(b - a @ prev, 0.0)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        s_face = np.where(ad > 0.0, room / ad, np.inf)
+        s_face = np.where(over & (ad > 0.0), room / ad, np.inf)
     s = float(s_face.min(initial=np.inf))
     vel = boxed if s >= 1.0 else prev + s * d  # a lawful command is flown exactly as commanded
     return AppliedCommand(vel, speed_excess, accel_excess, finite=True)
