@@ -67,7 +67,7 @@ bench-corpus: $(STAMP)  ## planner and service over the scenario corpus (the ser
 	$(VENV)/bin/uavrelay bench planner --corpus --json --out docs/results/planner_corpus.json >/dev/null
 	$(VENV)/bin/uavrelay bench service --corpus --json --runs 5 --first-seed 6 --jobs 2 --out docs/results/service_corpus.json >/dev/null
 
-bench-heldout: $(STAMP)  ## bound, planner and service over the held-out scenarios, never tuned on (two runs at once, about half an hour): docs/heldout.md, docs/results/*_heldout.json
+bench-heldout: $(STAMP)  ## bound, planner and service over the held-out scenarios, never tuned on (two runs at once, about 25 minutes): docs/heldout.md, docs/results/*_heldout.json
 	$(VENV)/bin/uavrelay bound --heldout --out docs/results/bound_heldout.json --markdown docs/heldout.md >/dev/null
 	$(VENV)/bin/uavrelay bench planner --heldout --json --out docs/results/planner_heldout.json >/dev/null
 	$(VENV)/bin/uavrelay bench service --heldout --json --runs 5 --jobs 2 --out docs/results/service_heldout.json >/dev/null

@@ -5,10 +5,8 @@ losses from the candidates within a target's range to its position, kept while t
 still. With ``two_way`` (``roadmap_target_two_way``, the default) a hop holds when both directions
 are within the target's limit less the margin (Longley-Rice is not reciprocal near the ground);
 without, when the candidate → target direction is, the one the world and the agents' link goals
-take. The world's direction alone admits more end relays, but over the corpus it served worse
-(docs/planner.md item 28): a hop whose other direction is over its limit passes near the terrain,
-and its loss in the world's direction then changes steeply with a few metres of the UAV's or the
-target's position.
+take. The world's direction alone admits more end relays, but on the tuning seed of the corpus it
+served worse (docs/planner.md item 28; why is not looked into).
 
 A moving target's hop set holds along its track from where it is now (extrapolated from its reports)
 to where it will be ``lookahead_s`` on, sampled every ``roadmap_track_step_m`` (``track_points``).
@@ -87,8 +85,8 @@ class TargetColumns:
         loss = np.zeros(0)
         if near.size:
             loss = np.asarray(self.loss_db(pts[near], np.repeat(pos[None, :], near.size, axis=0)))
-        back = np.flatnonzero(loss <= lim) if self.two_way else np.zeros(0, dtype=np.int64)
-        if back.size:  # the other way only for those that hold one way
+        back = np.flatnonzero(loss <= lim)  # the other way only for those that hold one way
+        if self.two_way and back.size:
             rev = self.loss_db(np.repeat(pos[None, :], back.size, axis=0), pts[near[back]])
             loss[back] = np.maximum(loss[back], np.asarray(rev))
         ok, margin = target_hops(loss, self.limits_db[l], self.margin_db)

@@ -30,8 +30,8 @@ def _shadowed(calls: list[int]):  # type: ignore[no-untyped-def]
 POINTS = np.array([[0.0, 1000.0, 500.0], [300.0, 1000.0, 500.0], [600.0, 1000.0, 500.0], [50e3, 0.0, 500.0]])
 
 
-def _columns(step_m: float, calls: list[int], two_way: bool = True) -> TargetColumns:
-    return TargetColumns(POINTS, _shadowed(calls), [LIMIT_DB], [20e3], MARGIN_DB, step_m, two_way)
+def _columns(step_m: float, calls: list[int]) -> TargetColumns:
+    return TargetColumns(POINTS, _shadowed(calls), [LIMIT_DB], [20e3], MARGIN_DB, step_m)
 
 
 def test_track_points_keep_both_ends_and_their_step() -> None:
