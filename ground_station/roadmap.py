@@ -254,6 +254,18 @@ class Chain:
     margin_db: float
 
 
+def within_bound(k: int, k_l: int | None) -> int:
+    """The k to plan a target's primary chain with (at most k + 1 relays), k + 1 within one relay of
+    the placement bound's k_l where it can be.
+
+    k: the fewest relays on the planner's hop set (both ways); k_l: the fewest on the world's
+    direction alone (candidate → target, what the bound counts; k_l ≤ k). Where k = k_l + 1 this is
+    k − 1 (the chain takes k relays, k_l + 1); where k_l ≤ k − 2 it is k − 1 too (k relays, the
+    fewest any chain both ways has); otherwise k.
+    """
+    return k if k_l is None or k_l >= k else max(k - 1, k_l)
+
+
 def widest_chain(
     graph: HopGraph, d_base: IntArray, tgt_idx: IntArray, tgt_margin_db: FloatArray, k: int
 ) -> Chain | None:

@@ -160,9 +160,12 @@ class RoadmapMode(ChainMode):
         return self.columns.hops(l, pos)
 
     def hop_set(self, l: int, now: np.ndarray, ahead: np.ndarray) -> TargetHopSet:
-        """Target l's hop set: candidates that hold along its track now → ahead (``roadmap_track``)."""
+        """Target l's hop set: candidates that hold along its track now → ahead (``roadmap_track``),
+        with the world's-direction set only under ``roadmap_relays_within_bound``."""
         assert self.columns is not None
-        return self.columns.hop_set(l, now, ahead)
+        got = self.columns.hop_set(l, now, ahead)
+        keep = self.scn.reconfiguration.roadmap_relays_within_bound
+        return got if keep else TargetHopSet(got.idx, got.margin_db)
 
     def plan_for(
         self,

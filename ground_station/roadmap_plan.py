@@ -13,8 +13,9 @@ The rule (``RoadmapCore.plan``):
    with a served one nearby as one three-terminal tree (``ground_station.roadmap_pairs``).
 2. **Chain of a target**: from the base, or from a relay already placed (a shared tree: the new chain
    runs through that relay's chain), or from a prefix of the target's previous chain; the option
-   with the fewest new relays whose chain has at most k_l + 1 relays, ties to the one that keeps most
-   of the previous chain, then the widest (largest weakest-hop margin). A previous chain in service
+   with the fewest new relays whose chain has at most k + 1 relays (k: the fewest on the hop set; k
+   itself where the world's direction alone needs one fewer, ``within_bound``), ties to the one that
+   keeps most of the previous chain, then the widest (largest weakest-hop margin). A previous chain in service
    (routed: ``carried``) that still holds and reaches the target whole is kept instead if it has no
    more relays than that option and that option saves fewer than ``flown_cost`` UAVs per relay it
    flies to: a chain in place is not traded for a branch off another target's relay that saves a
@@ -36,7 +37,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ground_station.roadmap import UNREACHED, HopGraph, neighbours
+from ground_station.roadmap import UNREACHED, HopGraph, neighbours, within_bound
 from ground_station.roadmap_layers import layered, layered_near, near_cost, towards
 from ground_station.roadmap_pairs import paired
 from ground_station.roadmap_seconds import place_seconds
@@ -357,7 +358,12 @@ class RoadmapCore:
             if k is None:
                 continue
             old = old_chain(inp.previous, l, 0)
-            got = self._chain(st, inp.hops[l], k, old, inp.share, others(l), l in inp.carried)
+            one = inp.hops[l].one_way  # within one relay of the bound's k_l first, else served anyway
+            k_l = None if one is None else self._fewest(TargetHopSet(one, np.zeros(one.size)))
+            for kk in dict.fromkeys((within_bound(k, k_l), k)):
+                got = self._chain(st, inp.hops[l], kk, old, inp.share, others(l), l in inp.carried)
+                if got is not None:
+                    break
             if got is not None:
                 self._place(st, got[0])
                 chains[l].append(got[0])

@@ -26,9 +26,10 @@ from ground_station.roadmap_types import FloatArray, Nodes, RoadmapPlan, TargetH
 
 
 def narrowed(tgt: TargetHopSet, extra_db: float) -> TargetHopSet:
-    """The hops of a hop set that hold extra_db beyond its margin, margins reduced by extra_db."""
+    """The hops of a hop set that hold extra_db beyond its margin, margins reduced by extra_db (the
+    world's-direction set, what the bound counts, kept as it is)."""
     keep = tgt.margin_db >= extra_db
-    return TargetHopSet(tgt.idx[keep], tgt.margin_db[keep] - extra_db)
+    return TargetHopSet(tgt.idx[keep], tgt.margin_db[keep] - extra_db, tgt.one_way)
 
 
 def served(plan: RoadmapPlan) -> int:

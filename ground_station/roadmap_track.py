@@ -71,11 +71,16 @@ class TargetColumns:
         self.margin_db = float(margin_db)
         self.track_step_m = float(track_step_m)
         self.two_way = bool(two_way)
-        self._hops: dict[tuple[int, tuple[float, ...]], tuple[IntArray, FloatArray]] = {}
+        self._hops: dict[tuple[int, tuple[float, ...]], tuple[IntArray, FloatArray, IntArray]] = {}
 
     def hops(self, l: int, pos: FloatArray) -> tuple[IntArray, FloatArray]:
         """Candidates whose hop to target l at pos holds at the margin (both ways with ``two_way``), and
         their margins (dB)."""
+        idx, margin, _ = self._columns(l, pos)
+        return idx, margin
+
+    def _columns(self, l: int, pos: FloatArray) -> tuple[IntArray, FloatArray, IntArray]:
+        """hops(l, pos) and the candidates whose candidate → target direction alone holds (cached)."""
         key = (l, tuple(np.round(pos, 0)))
         hit = self._hops.get(key)
         if hit is not None:
@@ -86,11 +91,12 @@ class TargetColumns:
         if near.size:
             loss = np.asarray(self.loss_db(pts[near], np.repeat(pos[None, :], near.size, axis=0)))
         back = np.flatnonzero(loss <= lim)  # the other way only for those that hold one way
+        one_way = near[back].astype(np.int64)
         if self.two_way and back.size:
             rev = self.loss_db(np.repeat(pos[None, :], back.size, axis=0), pts[near[back]])
             loss[back] = np.maximum(loss[back], np.asarray(rev))
         ok, margin = target_hops(loss, self.limits_db[l], self.margin_db)
-        out = (near[ok].astype(np.int64), margin)
+        out = (near[ok].astype(np.int64), margin, one_way)
         mine = [k for k in self._hops if k[0] == l]
         keep = 2 * MAX_TRACK_POINTS + 1  # a moving target keeps its last tracks' columns
         for k in mine[: max(0, len(mine) - keep + 1)]:
@@ -102,12 +108,13 @@ class TargetColumns:
         """Target l's hop set: candidates whose hop holds at every point of its track now → ahead
         (``track_points``), with their smallest margin (dB); the set now if no candidate holds on all."""
         track = track_points(now, ahead, self.track_step_m)
-        at_now = self.hops(l, track[0])
-        idx, margin = at_now
+        at_now = self._columns(l, track[0])
+        idx, margin, one = at_now
         for p in track[1:]:
-            i1, m1 = self.hops(l, p)
+            i1, m1, o1 = self._columns(l, p)
             common, a, b = np.intersect1d(idx, i1, return_indices=True)
             if common.size == 0:
                 return TargetHopSet(*at_now)
             idx, margin = common.astype(np.int64), np.minimum(margin[a], m1[b])
-        return TargetHopSet(idx, margin)
+            one = np.intersect1d(one, o1).astype(np.int64)
+        return TargetHopSet(idx, margin, one)

@@ -21,10 +21,16 @@ Nodes = tuple[int, ...]
 
 @dataclass(frozen=True)
 class TargetHopSet:
-    """Candidates (indices) whose hop to a target holds at the margin, and those hops' margins (dB)."""
+    """Candidates (indices) whose hop to a target holds at the margin, and those hops' margins (dB).
+
+    one_way: the candidates whose hop holds in the world's direction alone (candidate → target, a
+    superset of idx when idx asks both ways; None: the same as idx). The placement bound's k_l is
+    counted on these, and a primary chain is kept within k_l + 1 relays of it where idx allows.
+    """
 
     idx: IntArray
     margin_db: FloatArray
+    one_way: IntArray | None = None
 
 
 @dataclass

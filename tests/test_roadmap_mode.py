@@ -382,3 +382,22 @@ def test_a_shared_trunk_s_uav_stays_when_the_grown_branch_would_wait_for_a_far_o
     monkeypatch.setattr(rm, "scn", dataclasses.replace(scn, reconfiguration=rc))
     shifted = rm.plan_for([u0, u1, far, u3], pos, now, ahead, before, frozenset({0, 1}))
     assert shifted.owner[a] in (far, u3)  # the squared assignment alone: one 5 km off to the shared trunk
+
+
+def test_the_world_s_direction_set_reaches_the_planner_only_with_relays_within_bound(
+    mode: tuple[Scenario, RoadmapMode, list[int]],
+) -> None:
+    """roadmap_relays_within_bound: the hop set carries the candidate → target set (what the bound
+    counts, holding the both-ways set), and without the setting the planner gets none."""
+    scn, rm, _ = mode
+    assert scn.reconfiguration.roadmap_relays_within_bound  # the default
+    p = np.asarray(scn.targets[0].start_enu_m, dtype=np.float64)
+    got = rm.hop_set(0, p, p)
+    assert got.one_way is not None and got.idx.size > 0
+    assert np.isin(got.idx, got.one_way).all()
+    off = dataclasses.replace(scn, reconfiguration=dataclasses.replace(
+        scn.reconfiguration, roadmap_relays_within_bound=False))  # fmt: skip
+    other = RoadmapMode(off, build_world(off).model, rm.cache_dir)  # the same static losses, cached
+    assert other.cached() and other.warm_up()
+    plain = other.hop_set(0, p, p)
+    assert plain.one_way is None and plain.idx.tolist() == got.idx.tolist()

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from ground_station.roadmap import HopGraph, widest_chain
+from ground_station.roadmap import HopGraph, widest_chain, within_bound
 from ground_station.roadmap_pairs import PAIRS, TRIES, pair_chains
 from ground_station.roadmap_plan import RoadmapCore, RoadmapPlan, TargetHopSet
 from ground_station.roadmap_types import _State
@@ -333,3 +333,42 @@ def test_a_chain_in_place_is_kept_unless_a_branch_saves_more_than_its_flight() -
         [a, _hops([2, 5], [2.0, 2.0])], 10, two, False, carried=B
     )
     assert even.chains == (((0,),), ((0, 5),))
+
+
+def _branching_case() -> tuple[RoadmapCore, TargetHopSet, TargetHopSet]:
+    """X at 3 (base → 1 → 3); T both ways at 2 (base → 0 → 2) and at 4 (X's trunk → 4), and in the
+    world's direction alone also at 0: T's fewest both ways is 2, the bound's k_l (one way) 1."""
+    graph, pts = line_graph([(1, 3, 5.0), (3, 4, 5.0), (0, 2, 1.0)], 5, [0, 1])
+    core = RoadmapCore(graph, pts, 100.0)
+    x = _hops([3], [5.0])
+    one_way = np.array([0, 2, 4], dtype=np.int64)
+    t = TargetHopSet(np.array([2, 4], dtype=np.int64), np.array([1.0, 5.0]), one_way)
+    return core, x, t
+
+
+def test_a_primary_chain_keeps_within_one_relay_of_the_bounds_fewest() -> None:
+    core, x, t = _branching_case()
+    # without the world's-direction set, T branches off X's trunk: 3 relays, one new
+    free = core.plan([x, TargetHopSet(t.idx, t.margin_db)], budget=5, redundancy=False)
+    assert free.chains[1][0] == (1, 3, 4)
+    # with it, k_l = 1 and T's chain takes 2 relays (k_l + 1), though both are new
+    plan = core.plan([x, t], budget=5, redundancy=False)
+    assert plan.chains[0][0] == (1, 3)
+    assert plan.chains[1][0] == (0, 2)
+    assert plan.fewest == (2, 2)  # the plan's fewest stay those of its (both-ways) hop sets
+
+
+def test_a_target_is_served_past_the_bound_when_no_chain_within_it_fits() -> None:
+    core, x, t = _branching_case()
+    plan = core.plan([x, t], budget=3, redundancy=False)  # one UAV left after X: (0, 2) needs two
+    assert plan.chains[1][0] == (1, 3, 4)
+    assert len(plan.relays) == 3
+
+
+@pytest.mark.parametrize("k", range(1, 8))
+def test_the_relay_limit_is_the_bounds_plus_one_or_the_fewest_both_ways(k: int) -> None:
+    assert within_bound(k, None) + 1 == k + 1  # no world's-direction set: k + 1 as before
+    for k_l in range(0, k + 1):
+        limit = within_bound(k, k_l) + 1  # most relays a primary chain may take
+        assert limit >= k  # never fewer than any chain both ways needs
+        assert limit == max(k, k_l + 1)  # and within one of k_l wherever that allows

@@ -82,7 +82,10 @@ def test_one_way_a_hop_is_taken_in_the_world_s_direction_only() -> None:
     one = TargetColumns(POINTS, loss_db, [LIMIT_DB], [20e3], MARGIN_DB, 40.0, two_way=False)
     assert one.hop_set(0, p, p).idx.tolist() == [0, 1, 2] and calls == [3]  # 3 is out of range
     both = TargetColumns(POINTS, loss_db, [LIMIT_DB], [20e3], MARGIN_DB, 40.0)
-    assert both.hop_set(0, p, p).idx.tolist() == [0, 2]
+    got = both.hop_set(0, p, p)
+    assert got.idx.tolist() == [0, 2]
+    # the world's direction alone (what the bound counts) is carried beside it
+    assert got.one_way is not None and got.one_way.tolist() == [0, 1, 2]
 
 
 @settings(max_examples=40, deadline=None)
@@ -98,6 +101,8 @@ def test_the_track_set_is_within_the_ends_set_with_margins_no_wider(
     ends = _columns(0.0, []).hop_set(0, now, ahead)
     track = _columns(step, []).hop_set(0, now, ahead)
     sub = np.isin(track.idx, ends.idx)
+    # the world's-direction set holds all along too, and holds the both-ways set
+    assert track.one_way is not None and np.isin(track.idx, track.one_way).all()
     at_now = _columns(0.0, []).hops(0, now)[0]
     # within the ends' set, or (no candidate holds all along) the set where the target is now
     assert sub.all() or track.idx.tolist() == at_now.tolist()

@@ -195,6 +195,9 @@ class ReconfigurationSpec:
     # "roadmap": a target hop holds both ways (false: UAV → target only, the world's and the MPC's
     # direction; docs/planner.md item 28 measures it worse)
     roadmap_target_two_way: bool = True
+    # "roadmap": a primary chain takes at most k_l + 1 relays, k_l counted as the bound counts it (the
+    # world's direction), where the both-ways hop set allows (docs/planner.md item 29)
+    roadmap_relays_within_bound: bool = True
 
 
 @dataclass(frozen=True)
