@@ -106,7 +106,9 @@ class TargetColumns:
 
     def hop_set(self, l: int, now: FloatArray, ahead: FloatArray) -> TargetHopSet:
         """Target l's hop set: candidates whose hop holds at every point of its track now → ahead
-        (``track_points``), with their smallest margin (dB); the set now if no candidate holds on all."""
+        (``track_points``), with their smallest margin (dB); the set now if no candidate holds on all.
+        ``one_way``: the candidates whose candidate → target hop alone holds at those points (the
+        bound's direction; the placement bound's k_l is counted on it)."""
         track = track_points(now, ahead, self.track_step_m)
         at_now = self._columns(l, track[0])
         idx, margin, one = at_now
