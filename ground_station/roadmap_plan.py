@@ -37,7 +37,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy.spatial import cKDTree
 
-from ground_station.roadmap import UNREACHED, HopGraph, neighbours, within_bound
+from ground_station.roadmap import UNREACHED, HopGraph, fewest_relays, neighbours, within_bound
 from ground_station.roadmap_layers import layered, layered_near, near_cost, towards
 from ground_station.roadmap_pairs import paired
 from ground_station.roadmap_seconds import place_seconds
@@ -359,7 +359,7 @@ class RoadmapCore:
                 continue
             old = old_chain(inp.previous, l, 0)
             one = inp.hops[l].one_way  # within one relay of the bound's k_l first, else served anyway
-            k_l = None if one is None else self._fewest(TargetHopSet(one, np.zeros(one.size)))
+            k_l = None if one is None else fewest_relays(self.d_base, one, False)
             for kk in dict.fromkeys((within_bound(k, k_l), k)):
                 got = self._chain(st, inp.hops[l], kk, old, inp.share, others(l), l in inp.carried)
                 if got is not None:
@@ -392,8 +392,4 @@ class RoadmapCore:
 
     def _fewest(self, tgt: TargetHopSet) -> int | None:
         """k_l: the fewest relays of a chain to the target on the whole graph (None: none)."""
-        if tgt.idx.size == 0:
-            return None
-        d = self.d_base[tgt.idx]
-        d = d[d != UNREACHED]
-        return int(d.min()) if d.size else None
+        return fewest_relays(self.d_base, tgt.idx, False)
